@@ -1,0 +1,581 @@
+"""Kinematics of AeCoM: constant-curvature arm, tendon mapping, world chain, tip estimators.
+
+Closed-form equations from the AeCoM paper (Section III-A), with its errata corrected where
+noted. Pure, vectorised numpy: float64, any leading batch shape ``...`` (inputs broadcast),
+no MuJoCo.
+
+Conventions (the simulator's tests pin these):
+
+* Quaternions are MuJoCo order ``(w, x, y, z)``. Rotation matrices act on column vectors,
+  ``v_parent = R @ v_child``; ``T_A_B`` is the 4x4 homogeneous transform of frame B in frame A.
+* Arm base frame {Sb}: origin at the centre of the start disk, +z along the straight arm from
+  base to tip (DOWN in hover), +x towards tendon 1.
+* Tip frame {St}: origin at the centre of the end disk, +z along the backbone tangent; under
+  PCC (piecewise constant curvature) it is {Sb} carried along the arc without twist.
+* Tendon i = 1..4 runs at routing radius r (m) at angle ``phi_i = -(i-1) mu`` about +z from +x,
+  ``mu = pi/2``: tendon 1 at +x, 2 at -y, 3 at -x, 4 at +y.
+* Bending angle ``alpha`` (rad, the total bend of the section) and bending-plane angle
+  ``beta`` (rad) in (-pi, pi]; ``beta = 0`` bends the tip towards +x (tendon 1's side).
+  Inverses return ``alpha >= 0``, ``beta`` in (-pi, pi], and ``beta = 0`` where
+  ``alpha < 1e-12`` (the plane is undefined there; every pose is continuous across it).
+* Signed alpha is accepted by every forward function: the formulas hold for it, and
+  ``(-alpha, beta)`` is the same shape as ``(alpha, beta + pi)``.
+* Tendon displacement ``dL_i`` (m) is the change of tendon i's length inside the arm;
+  negative means pulled in (shortened).
+
+Bad input raises ValueError: NaN or inf (finite values are required), wrong trailing shapes,
+negative lengths, non-positive radius.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "MU",
+    "chain_segments",
+    "homogeneous",
+    "imu_pcc_tip_pose",
+    "mat_to_quat",
+    "pcc_features",
+    "pcc_from_rotation",
+    "pcc_from_tendons",
+    "pcc_from_tip_position",
+    "pcc_tip_position",
+    "pcc_tip_rotation",
+    "pcc_tip_transform",
+    "planar_segment_transform",
+    "quat_to_mat",
+    "tendon_displacements",
+    "tendon_jacobian",
+    "tendon_pcc_tip_pose",
+    "world_chain",
+]
+
+Array = NDArray[np.float64]
+
+MU = np.pi / 2
+"""Angular spacing of the four tendons (rad)."""
+
+# Below this |alpha| the arc factors use the paper's Taylor form. Its truncation error is at
+# most alpha^6/5040 relative, 2e-16 here, so both branches agree to round-off at the switch.
+_TAYLOR_ALPHA = 1e-2
+# Below this alpha the bending plane is numerically meaningless; report beta = 0.
+_BETA_EPS = 1e-12
+
+
+# --- input checks ---------------------------------------------------------------------------------
+
+
+def _finite(x: ArrayLike, name: str) -> Array:
+    x = np.asarray(x, dtype=np.float64)
+    if not np.isfinite(x).all():
+        raise ValueError(f"{name}: finite values are required (got NaN or inf)")
+    return x
+
+
+def _shaped(x: ArrayLike, name: str, trailing: tuple[int, ...]) -> Array:
+    x = _finite(x, name)
+    if x.ndim < len(trailing) or x.shape[x.ndim - len(trailing) :] != trailing:
+        want = ", ".join(str(n) for n in trailing)
+        raise ValueError(f"{name}: expected shape (..., {want}), got {x.shape}")
+    return x
+
+
+def _length(x: ArrayLike, name: str = "length") -> Array:
+    x = _finite(x, name)
+    if (x < 0).any():
+        raise ValueError(f"{name}: must be >= 0")
+    return x
+
+
+def _radius(x: ArrayLike) -> Array:
+    x = _finite(x, "radius")
+    if (x <= 0).any():
+        raise ValueError("radius: must be > 0")
+    return x
+
+
+# --- shared pieces --------------------------------------------------------------------------------
+
+
+def _arc_factors(a: Array, sin_a: Array, vers_a: Array) -> tuple[Array, Array]:
+    """``sin(a)/a`` and ``(1 - cos a)/a``, exact branch away from 0, Taylor branch near it."""
+    small = np.abs(a) < _TAYLOR_ALPHA
+    # The exact branch sees a safe denominator where it is discarded, so it never divides by 0.
+    a_safe = np.where(small, 1.0, a)
+    f_sin, f_vers = sin_a / a_safe, vers_a / a_safe
+    if small.any():  # skip the polynomials on the usual, bent, hot path
+        a2 = a * a
+        f_sin = np.where(small, (a2 * (a2 - 20.0) + 120.0) / 120.0, f_sin)
+        f_vers = np.where(small, a * (a2 * (a2 - 30.0) + 360.0) / 720.0, f_vers)
+    return f_sin, f_vers
+
+
+def _versine(a: Array) -> Array:
+    # 1 - cos(a) as 2 sin^2(a/2): no cancellation for small a.
+    h = np.sin(0.5 * a)
+    return 2.0 * h * h
+
+
+def _fill_rotation(R: Array, cb: Array, sb: Array, sa: Array, va: Array) -> None:
+    # Rodrigues form of Rz(b) Ry(a) Rz(-b) about the axis (-sin b, cos b, 0), with
+    # va = 1 - cos a, so it stays accurate near a = 0.
+    vc, vs, sc, ss = va * cb, va * sb, sa * cb, sa * sb
+    R[..., 0, 0] = 1.0 - vc * cb
+    R[..., 0, 1] = R[..., 1, 0] = -vc * sb
+    R[..., 0, 2] = sc
+    R[..., 1, 1] = 1.0 - vs * sb
+    R[..., 1, 2] = ss
+    R[..., 2, 0] = -sc
+    R[..., 2, 1] = -ss
+    R[..., 2, 2] = 1.0 - va
+
+
+def _fill_position(p: Array, a: Array, cb: Array, sb: Array, sa: Array, va: Array, L: Array):
+    f_sin, f_vers = _arc_factors(a, sa, va)
+    radial = L * f_vers
+    p[..., 0] = radial * cb
+    p[..., 1] = radial * sb
+    p[..., 2] = L * f_sin
+
+
+def _pcc_transform(a: Array, b: Array, L: Array) -> Array:
+    cb, sb, sa, va = np.cos(b), np.sin(b), np.sin(a), _versine(a)
+    T = np.zeros(np.broadcast_shapes(a.shape, b.shape, L.shape) + (4, 4))
+    _fill_rotation(T[..., :3, :3], cb, sb, sa, va)
+    _fill_position(T[..., :3, 3], a, cb, sb, sa, va, L)
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def _plane_angle(y: Array, x: Array, alpha: Array) -> Array:
+    beta = np.arctan2(y, x)
+    # atan2 can return -pi; the convention is (-pi, pi].
+    return np.where(alpha < _BETA_EPS, 0.0, np.where(beta == -np.pi, np.pi, beta))
+
+
+def _from_rotation(R: Array) -> tuple[Array, Array]:
+    # atan2 of the tip axis is arccos(R33) without its loss of precision near alpha = 0.
+    r13, r23 = R[..., 0, 2], R[..., 1, 2]
+    alpha = np.arctan2(np.hypot(r13, r23), R[..., 2, 2])
+    return alpha, _plane_angle(r23, r13, alpha)
+
+
+def _from_tendons(dl: Array, r: Array) -> tuple[Array, Array]:
+    k = 0.5 / r
+    c = (dl[..., 2] - dl[..., 0]) * k
+    s = (dl[..., 1] - dl[..., 3]) * k
+    alpha = np.hypot(c, s)
+    return alpha, _plane_angle(s, c, alpha)
+
+
+# --- single section, PCC --------------------------------------------------------------------------
+
+
+def pcc_tip_position(alpha: ArrayLike, beta: ArrayLike, length: ArrayLike) -> Array:
+    """Tip position of one constant-curvature section in its base frame.
+
+    ``p = L/alpha * [(1 - cos a) cos b, (1 - cos a) sin b, sin a]``, with ``1 - cos a``
+    computed as ``2 sin^2(a/2)``. For ``|alpha| < 1e-2`` the paper's Taylor form
+    ``x = L a cos b (a^4 - 30 a^2 + 360)/720``, ``y`` likewise with ``sin b``,
+    ``z = L (a^4 - 20 a^2 + 120)/120``; the branches agree to round-off at the switch.
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+        length: Arc length L (m) >= 0, shape ``(...)``.
+
+    Returns:
+        ``p`` (m) in {Sb}, shape ``(..., 3)``.
+    """
+    a, b, L = _finite(alpha, "alpha"), _finite(beta, "beta"), _length(length)
+    p = np.empty(np.broadcast_shapes(a.shape, b.shape, L.shape) + (3,))
+    _fill_position(p, a, np.cos(b), np.sin(b), np.sin(a), _versine(a), L)
+    return p
+
+
+def pcc_tip_rotation(alpha: ArrayLike, beta: ArrayLike) -> Array:
+    """Tip orientation of one constant-curvature section (no twist).
+
+    ``R_Sb_St = Rz(beta) Ry(alpha) Rz(-beta)``; its third column
+    ``(sin a cos b, sin a sin b, cos a)`` is the tip tangent.
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+
+    Returns:
+        ``R_Sb_St``, shape ``(..., 3, 3)``.
+    """
+    a, b = _finite(alpha, "alpha"), _finite(beta, "beta")
+    R = np.empty(np.broadcast_shapes(a.shape, b.shape) + (3, 3))
+    _fill_rotation(R, np.cos(b), np.sin(b), np.sin(a), _versine(a))
+    return R
+
+
+def pcc_tip_transform(alpha: ArrayLike, beta: ArrayLike, length: ArrayLike) -> Array:
+    """Homogeneous tip pose ``T_S = T_Sb_St = [[R, p], [0, 1]]`` of one section.
+
+    ``R`` from :func:`pcc_tip_rotation`, ``p`` from :func:`pcc_tip_position`.
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+        length: Arc length (m) >= 0, shape ``(...)``.
+
+    Returns:
+        ``T_Sb_St``, shape ``(..., 4, 4)``.
+    """
+    return _pcc_transform(_finite(alpha, "alpha"), _finite(beta, "beta"), _length(length))
+
+
+def pcc_from_tip_position(p: ArrayLike) -> tuple[Array, Array]:
+    """Configuration of one section from its tip position (inverse of the position map).
+
+    ``alpha = 2 arccos(z / ||p||)``, evaluated as the equal but well-conditioned
+    ``2 atan2(sqrt(x^2 + y^2), z)``; ``beta = atan2(y, x)``. The paper writes arctan(y/x) and
+    ``|z|``; signed ``z`` keeps bends beyond pi from folding back. The arc length is not needed.
+
+    Args:
+        p: Tip position in {Sb} (m), shape ``(..., 3)``, nonzero.
+
+    Returns:
+        ``(alpha, beta)`` (rad), each shape ``(...)``; alpha in [0, 2 pi], beta in (-pi, pi],
+        beta = 0 where alpha < 1e-12.
+
+    Raises:
+        ValueError: if ``||p|| = 0`` (the tip direction is undefined).
+    """
+    p = _shaped(p, "p", (3,))
+    rho = np.hypot(p[..., 0], p[..., 1])
+    if ((rho == 0) & (p[..., 2] == 0)).any():
+        raise ValueError("p: ||p|| = 0, the tip direction is undefined")
+    alpha = 2.0 * np.arctan2(rho, p[..., 2])
+    return alpha, _plane_angle(p[..., 1], p[..., 0], alpha)
+
+
+def pcc_from_rotation(R: ArrayLike) -> tuple[Array, Array]:
+    """Configuration of one section from its tip orientation (the IMU-assisted estimate).
+
+    ``alpha = arccos(R33)``, evaluated as the equal but well-conditioned
+    ``atan2(sqrt(R13^2 + R23^2), R33)``; ``beta = atan2(R23, R13)``. Only the tip axis (third
+    column) is used, so any twist about it is ignored.
+
+    Args:
+        R: Tip rotation in {Sb}, ``R_Sb_St``, shape ``(..., 3, 3)``.
+
+    Returns:
+        ``(alpha, beta)`` (rad), each shape ``(...)``; alpha in [0, pi], beta in (-pi, pi],
+        beta = 0 where alpha < 1e-12 (undefined there).
+    """
+    return _from_rotation(_shaped(R, "R", (3, 3)))
+
+
+def pcc_features(alpha: ArrayLike, beta: ArrayLike) -> Array:
+    """Unwrapped configuration ``[alpha cos beta, alpha sin beta]`` (rad), continuous at 0.
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+
+    Returns:
+        Features, shape ``(..., 2)``.
+    """
+    a, b = _finite(alpha, "alpha"), _finite(beta, "beta")
+    f = np.empty(np.broadcast_shapes(a.shape, b.shape) + (2,))
+    f[..., 0] = a * np.cos(b)
+    f[..., 1] = a * np.sin(b)
+    return f
+
+
+# --- tendons --------------------------------------------------------------------------------------
+
+
+def tendon_displacements(alpha: ArrayLike, beta: ArrayLike, radius: ArrayLike) -> Array:
+    """Tendon displacements of one section: ``dL_i = -alpha r cos(beta + (i-1) mu)``.
+
+    With ``mu = pi/2`` this is exactly ``alpha r [-cos b, sin b, cos b, -sin b]``, which is
+    how it is evaluated (no ``cos(pi/2)`` residue).
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+        radius: Tendon routing radius r (m) > 0, shape ``(...)``.
+
+    Returns:
+        ``dL`` (m), shape ``(..., 4)``; negative = pulled in.
+    """
+    a, b, r = _finite(alpha, "alpha"), _finite(beta, "beta"), _radius(radius)
+    ar = a * r
+    c, s = ar * np.cos(b), ar * np.sin(b)
+    dl = np.empty(np.broadcast_shapes(a.shape, b.shape, r.shape) + (4,))
+    dl[..., 0] = -c
+    dl[..., 1] = s
+    dl[..., 2] = c
+    dl[..., 3] = -s
+    return dl
+
+
+def pcc_from_tendons(dl: ArrayLike, radius: ArrayLike) -> tuple[Array, Array]:
+    """Least-squares configuration from four tendon displacements.
+
+    Minimising ``||dL - dL(alpha, beta)||`` over ``u = (alpha cos b, alpha sin b)`` gives
+    ``alpha cos beta = (dL3 - dL1)/(2r)``, ``alpha sin beta = (dL2 - dL4)/(2r)``. Erratum: the
+    design doc writes ``(dL4 - dL2)/(2r)``; that sign contradicts the forward map. The
+    common-mode part of ``dL`` (equal change of all four, e.g. axial strain) is ignored.
+
+    Args:
+        dl: Tendon displacements (m), shape ``(..., 4)``.
+        radius: Routing radius (m) > 0, shape broadcastable to ``(...)``.
+
+    Returns:
+        ``(alpha, beta)`` (rad), each shape ``(...)``; alpha >= 0, beta in (-pi, pi],
+        beta = 0 where alpha < 1e-12.
+    """
+    return _from_tendons(_shaped(dl, "dl", (4,)), _radius(radius))
+
+
+def tendon_jacobian(alpha: ArrayLike, beta: ArrayLike, radius: ArrayLike) -> Array:
+    """Jacobian ``J = d(dL)/d(alpha, beta)`` of :func:`tendon_displacements`.
+
+    Row i: ``[-r cos(beta + (i-1) mu), r alpha sin(beta + (i-1) mu)]``.
+
+    Args:
+        alpha: Bending angle (rad), shape ``(...)``.
+        beta: Bending-plane angle (rad), shape ``(...)``.
+        radius: Routing radius (m) > 0, shape ``(...)``.
+
+    Returns:
+        ``J`` (m/rad), shape ``(..., 4, 2)``.
+    """
+    a, b, r = _finite(alpha, "alpha"), _finite(beta, "beta"), _radius(radius)
+    rc, rs = r * np.cos(b), r * np.sin(b)
+    arc, ars = a * rc, a * rs
+    J = np.empty(np.broadcast_shapes(a.shape, b.shape, r.shape) + (4, 2))
+    J[..., 0, 0], J[..., 0, 1] = -rc, ars
+    J[..., 1, 0], J[..., 1, 1] = rs, arc
+    J[..., 2, 0], J[..., 2, 1] = rc, -ars
+    J[..., 3, 0], J[..., 3, 1] = -rs, -arc
+    return J
+
+
+# --- segments and chains --------------------------------------------------------------------------
+
+
+def planar_segment_transform(theta: ArrayLike, length: ArrayLike) -> Array:
+    """The paper's planar per-segment transform, corrected.
+
+    ``T = [[cos t, -sin t, 0, l sin(t)/t], [sin t, cos t, 0, l (1 - cos t)/t], [0, 0, 1, 0],
+    [0, 0, 0, 1]]``: a circular arc of length l and curvature t/l in the x-y plane, tangent
+    along +x at its start, bending towards +y. Errata: the paper has ``cos t`` at (2,1) and
+    ``l sin(t)/t`` as the y translation. Taylor form near ``t = 0`` as in
+    :func:`pcc_tip_position`. It equals the 3D PCC transform with ``beta = pi/2`` after the
+    relabelling ``(x, y, z)_planar = (z, y, -x)_3D``.
+
+    Args:
+        theta: Bending angle t (rad), shape ``(...)``.
+        length: Arc length l (m) >= 0, shape ``(...)``.
+
+    Returns:
+        ``T_{S_i}^{S_{i+1}}``, shape ``(..., 4, 4)``.
+    """
+    t, L = _finite(theta, "theta"), _length(length)
+    st, vt = np.sin(t), _versine(t)
+    f_sin, f_vers = _arc_factors(t, st, vt)
+    T = np.zeros(np.broadcast_shapes(t.shape, L.shape) + (4, 4))
+    T[..., 0, 0] = T[..., 1, 1] = 1.0 - vt
+    T[..., 0, 1] = -st
+    T[..., 1, 0] = st
+    T[..., 0, 3] = L * f_sin
+    T[..., 1, 3] = L * f_vers
+    T[..., 2, 2] = T[..., 3, 3] = 1.0
+    return T
+
+
+def chain_segments(alpha: ArrayLike, beta: ArrayLike, length: ArrayLike) -> Array:
+    """Cumulative poses of n PCC segments in series (the paper's n-segment equation).
+
+    ``p0_s = p0_{s-1} + R0_{s-1} p_s``, ``R0_s = R0_{s-1} R_s``, ``H0_s = [[R0_s, p0_s],
+    [0, 1]]``, with ``(R_s, p_s)`` from :func:`pcc_tip_transform` of segment s; i.e.
+    ``H0_s = T_1 ... T_s``.
+
+    Args:
+        alpha: Per-segment bending angles (rad), shape ``(..., n)``.
+        beta: Per-segment bending-plane angles (rad), shape ``(..., n)``.
+        length: Per-segment arc lengths (m) >= 0, scalar or shape ``(..., n)``.
+
+    Returns:
+        ``H0_s`` for s = 1..n (segment s's end in the first segment's base frame), shape
+        ``(..., n, 4, 4)``.
+    """
+    a, b, L = _finite(alpha, "alpha"), _finite(beta, "beta"), _length(length)
+    if max(a.ndim, b.ndim, L.ndim) == 0:
+        raise ValueError("alpha: expected shape (..., n) with a segment axis, got ()")
+    H = _pcc_transform(a, b, L)
+    for s in range(1, H.shape[-3]):
+        H[..., s, :, :] = H[..., s - 1, :, :] @ H[..., s, :, :]
+    return H
+
+
+# --- rotations and frames -------------------------------------------------------------------------
+
+
+def quat_to_mat(q: ArrayLike) -> Array:
+    """Rotation matrix of a quaternion ``q = (w, x, y, z)`` (MuJoCo order).
+
+    Uses ``s = 2/||q||^2`` so a non-unit q gives the rotation of ``q/||q||``.
+
+    Args:
+        q: Quaternion, shape ``(..., 4)``, nonzero.
+
+    Returns:
+        ``R``, shape ``(..., 3, 3)``.
+    """
+    q = _shaped(q, "q", (4,))
+    n2 = np.einsum("...i,...i->...", q, q)
+    if (n2 == 0).any():
+        raise ValueError("q: zero quaternion")
+    s = 2.0 / n2
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1.0 - s * (y * y + z * z)
+    R[..., 0, 1] = s * (x * y - w * z)
+    R[..., 0, 2] = s * (x * z + w * y)
+    R[..., 1, 0] = s * (x * y + w * z)
+    R[..., 1, 1] = 1.0 - s * (x * x + z * z)
+    R[..., 1, 2] = s * (y * z - w * x)
+    R[..., 2, 0] = s * (x * z - w * y)
+    R[..., 2, 1] = s * (y * z + w * x)
+    R[..., 2, 2] = 1.0 - s * (x * x + y * y)
+    return R
+
+
+def mat_to_quat(R: ArrayLike) -> Array:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, with ``w >= 0``.
+
+    Shepperd's method: of the four expressions ``4 q_k q`` it takes the one with the
+    largest ``|q_k|``, so no component is recovered from a square root near zero.
+
+    Args:
+        R: Rotation matrix (orthonormal, det 1; not checked), shape ``(..., 3, 3)``.
+
+    Returns:
+        ``q``, shape ``(..., 4)``. At ``w = 0`` (half-turns) the sign is not unique.
+    """
+    R = _shaped(R, "R", (3, 3))
+    r = R.reshape(R.shape[:-2] + (9,))
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = np.moveaxis(r, -1, 0)
+    d21, d02, d10 = r21 - r12, r02 - r20, r10 - r01
+    s01, s02, s12 = r01 + r10, r02 + r20, r12 + r21
+    t0, t1 = 1.0 + r00 + r11 + r22, 1.0 + r00 - r11 - r22
+    t2, t3 = 1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22
+    # Row k of the symmetric matrix 4 q q^T is 4 q_k q; its diagonal is 4 q_k^2.
+    rows = [[t0, d21, d02, d10], [d21, t1, s01, s02], [d02, s01, t2, s12], [d10, s02, s12, t3]]
+    four_qqT = np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+    k = np.argmax(np.stack([t0, t1, t2, t3], axis=-1), axis=-1)
+    q = np.take_along_axis(four_qqT, k[..., None, None], axis=-2)[..., 0, :]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def homogeneous(R: ArrayLike, p: ArrayLike) -> Array:
+    """Homogeneous transform ``[[R, p], [0, 1]]``.
+
+    Args:
+        R: Rotation, shape ``(..., 3, 3)``.
+        p: Translation, shape ``(..., 3)``; leading shapes broadcast with R's.
+
+    Returns:
+        ``T``, shape ``(..., 4, 4)``.
+    """
+    R, p = _shaped(R, "R", (3, 3)), _shaped(p, "p", (3,))
+    T = np.zeros(np.broadcast_shapes(R.shape[:-2], p.shape[:-1]) + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = p
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def world_chain(T_W_U: ArrayLike, T_U_Sb: ArrayLike, T_S: ArrayLike) -> Array:
+    """End pose in the world: ``T_End = T_W_U . T_U_Sb . T_S``.
+
+    Args:
+        T_W_U: UAV body in the world (state estimate / motion capture), ``(..., 4, 4)``.
+        T_U_Sb: Arm base in the UAV body (fixed, from the model), ``(..., 4, 4)``.
+        T_S: Arm tip in the arm base (PCC forward kinematics), ``(..., 4, 4)``.
+
+    Returns:
+        ``T_W_End``, shape ``(..., 4, 4)`` (leading shapes broadcast as in matmul).
+    """
+    return (
+        _shaped(T_W_U, "T_W_U", (4, 4))
+        @ _shaped(T_U_Sb, "T_U_Sb", (4, 4))
+        @ _shaped(T_S, "T_S", (4, 4))
+    )
+
+
+# --- tip pose estimators --------------------------------------------------------------------------
+
+
+def tendon_pcc_tip_pose(
+    dl: ArrayLike, radius: ArrayLike, length: ArrayLike, T_W_U: ArrayLike, T_U_Sb: ArrayLike
+) -> tuple[Array, Array]:
+    """Tendon-PCC estimate of the tip pose in the world, from tendon displacements.
+
+    ``(alpha, beta) = pcc_from_tendons(dl, r)``, then
+    ``T_W_St = T_W_U . T_U_Sb . pcc_tip_transform(alpha, beta, L)``. Tip loads bend the arm
+    without moving the spools, so this estimate degrades under load.
+
+    Args:
+        dl: Tendon displacements (m) from spool/servo positions, shape ``(..., 4)``.
+        radius: Routing radius (m) > 0.
+        length: Arm arc length (m) >= 0.
+        T_W_U: UAV body in the world, shape ``(..., 4, 4)``.
+        T_U_Sb: Arm base in the UAV body, shape ``(..., 4, 4)``.
+
+    Returns:
+        ``(p_W, R_W)``: tip position (m), shape ``(..., 3)``, and tip rotation ``R_W_St``,
+        shape ``(..., 3, 3)``, both in the world frame.
+    """
+    dl, r, L = _shaped(dl, "dl", (4,)), _radius(radius), _length(length)
+    T_W_Sb = _shaped(T_W_U, "T_W_U", (4, 4)) @ _shaped(T_U_Sb, "T_U_Sb", (4, 4))
+    T = T_W_Sb @ _pcc_transform(*_from_tendons(dl, r), L)
+    return T[..., :3, 3], T[..., :3, :3]
+
+
+def imu_pcc_tip_pose(
+    R_W_imu: ArrayLike,
+    length: ArrayLike,
+    T_W_U: ArrayLike,
+    T_U_Sb: ArrayLike,
+    R_tip_imu: ArrayLike | None = None,
+) -> tuple[Array, Array]:
+    """IMU-PCC estimate of the tip pose in the world, from the tip IMU's attitude.
+
+    ``R_Sb_St = (R_W_U R_U_Sb)^T R_W_imu R_tip_imu^T``;
+    ``(alpha, beta) = pcc_from_rotation(R_Sb_St)``; then
+    ``T_W_St = T_W_U . T_U_Sb . pcc_tip_transform(alpha, beta, L)``. The returned rotation is
+    the twist-free PCC one, not the raw IMU attitude.
+
+    Args:
+        R_W_imu: IMU attitude in the world, shape ``(..., 3, 3)``.
+        length: Arm arc length (m) >= 0.
+        T_W_U: UAV body in the world, shape ``(..., 4, 4)``.
+        T_U_Sb: Arm base in the UAV body, shape ``(..., 4, 4)``.
+        R_tip_imu: IMU mounting rotation in the tip frame (``v_tip = R_tip_imu v_imu``),
+            shape ``(..., 3, 3)``; identity if None.
+
+    Returns:
+        ``(p_W, R_W)``: tip position (m), shape ``(..., 3)``, and tip rotation ``R_W_St``,
+        shape ``(..., 3, 3)``, both in the world frame.
+    """
+    R_W_tip = _shaped(R_W_imu, "R_W_imu", (3, 3))
+    if R_tip_imu is not None:
+        R_W_tip = R_W_tip @ np.swapaxes(_shaped(R_tip_imu, "R_tip_imu", (3, 3)), -1, -2)
+    L = _length(length)
+    T_W_Sb = _shaped(T_W_U, "T_W_U", (4, 4)) @ _shaped(T_U_Sb, "T_U_Sb", (4, 4))
+    R_Sb_tip = np.swapaxes(T_W_Sb[..., :3, :3], -1, -2) @ R_W_tip
+    T = T_W_Sb @ _pcc_transform(*_from_rotation(R_Sb_tip), L)
+    return T[..., :3, 3], T[..., :3, :3]
