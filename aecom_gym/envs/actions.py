@@ -1,0 +1,100 @@
+"""Action modes: how a float32 vector in [-1, 1] maps to servo, rotor and set-point commands.
+
+Every mode ends with the 4 tendon channels, then the gripper channel where the task has one:
+
+============  ==============================================  =================================
+mode          leading channels                                 maps to
+============  ==============================================  =================================
+arm           (none)                                           the flight controller holds the
+                                                               task's set point
+arm+setpoint  3: set-point offset x, y, z                      +-``setpoint_range`` m (world)
+rotors        4: rotor thrusts 1..4                            [0, max thrust] N each
+ctbr          4: collective thrust, body rates p, q, r         [0, 4 max thrust] N, +-rate limit
+============  ==============================================  =================================
+
+Tendon channel i maps linearly to the servo goal of spool i: -1 -> the spool range's low end
+(paid out), +1 -> its high end (pulled in); 0 is the calibration zero (tendon just taut with the
+arm straight). Gripper: -1 closed, +1 fully open.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ACTION_MODES = ("arm", "arm+setpoint", "rotors", "ctbr")
+LEADING = {"arm": 0, "arm+setpoint": 3, "rotors": 4, "ctbr": 4}
+
+
+@dataclass(frozen=True)
+class ActionMap:
+    """Affine maps from normalised channels to physical commands (ranges from the model).
+
+    Attributes:
+        mode: one of ``ACTION_MODES``.
+        spool_range: (2,) servo goal range as take-up length (m).
+        max_thrust: N per rotor.
+        setpoint_range: m, set-point offset at |a| = 1 (arm+setpoint).
+        rate_limit: (3,) rad/s, body-rate command at |a| = 1 (ctbr).
+        gripper_range: (2,) m finger opening, or None when the task has no gripper channel.
+    """
+
+    mode: str
+    spool_range: np.ndarray
+    max_thrust: float
+    setpoint_range: float = 0.5
+    rate_limit: tuple[float, float, float] = (4.0, 4.0, 2.0)
+    gripper_range: np.ndarray | None = None
+
+    @property
+    def leading(self) -> int:
+        return LEADING[self.mode]
+
+    @property
+    def dim(self) -> int:
+        return self.leading + 4 + (0 if self.gripper_range is None else 1)
+
+    @property
+    def tendon_slice(self) -> slice:
+        return slice(self.leading, self.leading + 4)
+
+    def spool_goals(self, a: np.ndarray) -> np.ndarray:
+        """Tendon channels -> servo goals as take-up length (m)."""
+        lo, hi = self.spool_range
+        return lo + (a[self.tendon_slice] + 1.0) * (0.5 * (hi - lo))
+
+    def tendon_action(self, take_up: np.ndarray) -> np.ndarray:
+        """Inverse of ``spool_goals``: take-up lengths (m) -> tendon channels (clipped)."""
+        lo, hi = self.spool_range
+        return np.clip(2.0 * (np.asarray(take_up) - lo) / (hi - lo) - 1.0, -1.0, 1.0)
+
+    def gripper_opening(self, a: np.ndarray) -> float:
+        lo, hi = self.gripper_range
+        return float(lo + (a[-1] + 1.0) * 0.5 * (hi - lo))
+
+    def setpoint_offset(self, a: np.ndarray) -> np.ndarray:
+        return self.setpoint_range * a[:3]
+
+    def rotor_thrusts(self, a: np.ndarray) -> np.ndarray:
+        return (a[:4] + 1.0) * (0.5 * self.max_thrust)
+
+    def ctbr(self, a: np.ndarray) -> tuple[float, np.ndarray]:
+        """(collective thrust N, body-rate command rad/s (3,))."""
+        collective = (a[0] + 1.0) * (2.0 * self.max_thrust)
+        return float(collective), a[1:4] * np.asarray(self.rate_limit)
+
+    def validate(self, action) -> np.ndarray:
+        """Check shape and finiteness, then clip to [-1, 1] (out-of-range values are clipped).
+
+        Raises:
+            ValueError: wrong shape, or NaN/inf entries.
+        """
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (self.dim,):
+            raise ValueError(
+                f"action must have shape ({self.dim},) in mode {self.mode!r}, got {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)

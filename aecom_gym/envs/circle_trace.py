@@ -1,0 +1,130 @@
+"""AeCoM/circle-trace-v0: the tip draws a circle in the world frame while the UAV flies."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from aecom_gym import kinematics as kin
+from aecom_gym.envs.base import AecomEnv
+
+PLANES = ("horizontal", "vertical")
+
+
+class CircleTraceEnv(AecomEnv):
+    """The tip follows a point moving on a circle fixed in the world, while the UAV flies.
+
+    The paper's dynamic-motion experiment (Sec. V-B, "drawing a circle"). The circle's centre
+    sits below the start set point, at the depth the tip reaches when bent to the circle's
+    radius; the reference point goes round once every ``period`` seconds. Meanwhile the
+    UAV's set point sways along x by ``uav_amplitude`` m (period ``2 * period``), so the arm
+    must also reject the UAV's motion.
+
+    **Action** (float32, [-1, 1], clipped): mode channels then 4 tendon servo goals
+    (default mode ``arm``).
+
+    **Observation**: common layout, then
+
+    ==================  ====  ====================================================
+    target_error        3     reference point minus the IMU-PCC tip, world (m)
+    phase               2     (sin, cos) of the circle phase
+    ==================  ====  ====================================================
+
+    then the previous action.
+
+    **Reward** (terms in ``info``): ``tracking = exp(-(e / 0.02 m)^2)`` with e the true tip
+    distance to the reference; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
+
+    **Start state / episode end**: as hover-bend; 500 steps (10 s).
+
+    **Info**: ``tip_error_mm`` (this step), ``tip_rms_mm`` (episode so far), ``target``.
+
+    **Arguments**: ``radius`` (m, 0.04), ``period`` (s, 4.0), ``plane`` (``"horizontal"``
+    or ``"vertical"``: the x-z plane; the arm cannot shorten, so there the UAV set point
+    carries the circle's vertical component), ``uav_amplitude`` (m, 0.05); all of ``AecomEnv``'s.
+
+    **Version history**: v0: initial release.
+    """
+
+    task_fields = (("target_error", 3), ("phase", 2))
+
+    def __init__(self, radius: float = 0.04, period: float = 4.0, plane: str = "horizontal",
+                 uav_amplitude: float = 0.05, **kwargs):
+        if not 0 < radius <= 0.12:
+            raise ValueError(f"radius must be in (0, 0.12] m (the arm's reach), got {radius!r}")
+        if not period > 0:
+            raise ValueError(f"period must be > 0 s, got {period!r}")
+        if plane not in PLANES:
+            raise ValueError(f"plane must be one of {PLANES}, got {plane!r}")
+        if not 0 <= uav_amplitude <= 0.5:
+            raise ValueError(f"uav_amplitude must be in [0, 0.5] m, got {uav_amplitude!r}")
+        self.radius, self.period, self.plane = float(radius), float(period), plane
+        self.uav_amplitude = float(uav_amplitude)
+        super().__init__(**kwargs)
+        self._centre_offset = self._circle_centre_offset()
+
+    def _circle_centre_offset(self) -> np.ndarray:
+        """World offset of the circle centre from the UAV set point (arm hangs straight down)."""
+        p = self.robot.params
+        alphas = np.linspace(1e-3, 1.5, 3000)
+        reach = kin.pcc_tip_position(alphas, 0.0, p.arm_length)
+        alpha = alphas[np.argmin(np.abs(reach[:, 0] - self.radius))]
+        depth = kin.pcc_tip_position(alpha, 0.0, p.arm_length)[2]
+        base = self.robot.mount_transform()[:3, 3]
+        return base - np.array([0.0, 0.0, depth])
+
+    def _task_reset(self) -> None:
+        self._start_setpoint = self.setpoint.copy()
+        self._phase0 = float(self.np_random.uniform(-np.pi, np.pi))
+        self._sq_err_sum, self._n_err = 0.0, 0
+        self._task_update()
+
+    def _phase(self) -> float:
+        return self._phase0 + 2 * np.pi * self.time_in_episode / self.period
+
+    def _task_update(self) -> None:
+        w = np.pi / self.period  # UAV sway at half the circle's angular rate
+        t = self.time_in_episode
+        phi = self._phase()
+        sway = np.array([self.uav_amplitude * np.sin(w * t), 0.0, 0.0])
+        sway_rate = np.array([self.uav_amplitude * w * np.cos(w * t), 0.0, 0.0])
+        if self.plane == "vertical":
+            # the arm has 2 DOF and cannot shorten: the UAV carries the circle's vertical part
+            sway[2] = self.radius * np.sin(phi)
+            sway_rate[2] = self.radius * np.cos(phi) * 2 * np.pi / self.period
+        self.setpoint = self._start_setpoint + sway
+        self.setpoint_velocity = sway_rate
+        centre = self._start_setpoint + self._centre_offset
+        if self.plane == "horizontal":
+            ring = np.array([np.cos(phi), np.sin(phi), 0.0])
+        else:
+            ring = np.array([np.cos(phi), 0.0, np.sin(phi)])
+        self.target = centre + self.radius * ring
+
+    def _task_observation(self, est) -> np.ndarray:
+        phi = self._phase()
+        return np.concatenate([self.target - est.tip_world_imu_pcc, [np.sin(phi), np.cos(phi)]])
+
+    def _tip_error(self) -> float:
+        return float(np.linalg.norm(self.robot.tip_pose(self.data)[0] - self.target))
+
+    def _reward_terms(self, est) -> dict[str, float]:
+        e = self._tip_error()
+        self._sq_err_sum += e * e
+        self._n_err += 1
+        return {"tracking": float(np.exp(-((e / 0.02) ** 2))), **self._common_terms()}
+
+    def _task_info(self, est) -> dict:
+        rms = np.sqrt(self._sq_err_sum / self._n_err) if self._n_err else self._tip_error()
+        return {"tip_error_mm": 1e3 * self._tip_error(), "tip_rms_mm": 1e3 * float(rms),
+                "target": self.target.copy()}
+
+    def _render_markers(self):
+        markers = [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], self.target, [0.1, 0.9, 0.1, 1])]
+        centre = self._start_setpoint + self._centre_offset
+        for phi in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+            ring = ([np.cos(phi), np.sin(phi), 0.0] if self.plane == "horizontal"
+                    else [np.cos(phi), 0.0, np.sin(phi)])
+            markers.append((mujoco.mjtGeom.mjGEOM_SPHERE, [0.002, 0, 0],
+                            centre + self.radius * np.array(ring), [0.9, 0.9, 0.9, 0.6]))
+        return markers

@@ -1,0 +1,98 @@
+"""AeCoM/hover-bend-v0: hover while the tip bends to commanded pitch/roll orientations."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from aecom_gym import kinematics as kin
+from aecom_gym.envs.base import AecomEnv
+
+
+class HoverBendEnv(AecomEnv):
+    """Hover at a set point while the arm tip follows commanded bending orientations.
+
+    The paper's aerial bending experiment (Sec. V-B): the UAV hovers; the tip must bend to
+    targets given as a bending angle ``alpha`` and plane ``beta`` relative to the arm base (the
+    tip IMU's pitch and roll). A new target is drawn every ``target_period`` seconds.
+
+    **Action** (float32, [-1, 1], clipped): the action mode's leading channels (see
+    ``aecom_gym.envs.actions``) then 4 tendon servo goals. Default mode ``arm``: 4 channels.
+
+    **Observation**: the common layout (``aecom_gym.envs.observation``), then
+
+    ============  ====  ===========================================================
+    target        2     target (alpha cos beta, alpha sin beta) (rad)
+    target_error  2     target minus the IMU-PCC estimate, same units (rad)
+    ============  ====  ===========================================================
+
+    then the previous action. ``env.unwrapped.obs_layout`` maps each field to its slice.
+
+    **Reward** (terms in ``info["reward_<name>"]``, reward = their sum, in [-0.55, 1.2]):
+    ``tracking = exp(-(e / 0.15 rad)^2)`` with e the true tip orientation error;
+    ``slack = -0.5 x fraction of slack tendons``; ``action_rate = -0.05 mean(da^2)``;
+    ``hover = 0.2 exp(-(|p - p_set| / 0.1 m)^2)``.
+
+    **Start state**: keyframe ``hover`` at 1 m, +-2 cm position and +-5 cm/s velocity noise,
+    arm straight with 2-3 N pretension.
+
+    **Episode end**: terminated on crash (UAV below 0.1 m, tilt > 60 deg, > 3 m from the set
+    point), a tendon above the structural limit (80 N), or divergence; truncated at 500 steps
+    (10 s) by ``TimeLimit``.
+
+    **Info**: ``tip_orientation_error_deg`` (true), ``target_alpha``, ``target_beta``, plus the
+    common keys (``tension``, ``slack``, ``slack_time``, ``tip_pos_*``, ``diverged``).
+
+    **Arguments**: ``target_period`` (s, 2.5), ``max_target_alpha`` (rad, 1.0); all of
+    ``AecomEnv``'s.
+
+    **Version history**: v0: initial release.
+    """
+
+    task_fields = (("target", 2), ("target_error", 2))
+
+    def __init__(self, target_period: float = 2.5, max_target_alpha: float = 1.0, **kwargs):
+        if not target_period > 0:
+            raise ValueError(f"target_period must be > 0 s, got {target_period!r}")
+        if not 0 < max_target_alpha <= 1.6:
+            raise ValueError(f"max_target_alpha must be in (0, 1.6] rad, got {max_target_alpha!r}")
+        self.target_period = float(target_period)
+        self.max_target_alpha = float(max_target_alpha)
+        super().__init__(**kwargs)
+
+    def _task_reset(self) -> None:
+        self._next_target_time = 0.0
+        self._task_update()
+
+    def _task_update(self) -> None:
+        if self.time_in_episode + 1e-9 >= self._next_target_time:
+            rng = self.np_random
+            self.target_alpha = float(self.max_target_alpha * np.sqrt(rng.uniform(0.05, 1.0)))
+            self.target_beta = float(rng.uniform(-np.pi, np.pi))
+            self.target_features = kin.pcc_features(self.target_alpha, self.target_beta)
+            self._target_axis = kin.pcc_tip_rotation(self.target_alpha, self.target_beta)[:, 2]
+            self._next_target_time += self.target_period
+
+    def _task_observation(self, est) -> np.ndarray:
+        return np.concatenate([self.target_features, self.target_features - est.pcc_imu])
+
+    def _orientation_error(self) -> float:
+        _, R = self.true_arm_pose()
+        return float(np.arccos(np.clip(R[:, 2] @ self._target_axis, -1.0, 1.0)))
+
+    def _reward_terms(self, est) -> dict[str, float]:
+        e = self._orientation_error()
+        return {"tracking": float(np.exp(-((e / 0.15) ** 2))), **self._common_terms()}
+
+    def _task_info(self, est) -> dict:
+        return {
+            "tip_orientation_error_deg": float(np.rad2deg(self._orientation_error())),
+            "target_alpha": self.target_alpha,
+            "target_beta": self.target_beta,
+        }
+
+    def _render_markers(self):
+        pb, Rb = self.robot.arm_base_pose(self.data)
+        axis = Rb @ self._target_axis
+        tip = self.robot.tip_pose(self.data)[0]
+        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], tip + 0.05 * axis, [0.1, 0.9, 0.1, 1])]

@@ -1,0 +1,92 @@
+"""AeCoM/varying-tip-load-v0: reach tip targets with an unknown payload at the tip."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from aecom_gym import kinematics as kin
+from aecom_gym.envs.base import AecomEnv
+
+
+class VaryingTipLoadEnv(AecomEnv):
+    """Reach tip position targets while carrying a random, unobserved tip payload.
+
+    Each episode draws a payload mass uniformly from ``tip_mass`` (default 0-50 g) and fixes it
+    at the gripper. Targets are tip positions in the arm base frame on the PCC workspace
+    surface (a bend ``alpha`` up to ``max_target_alpha`` in any plane), redrawn every
+    ``target_period`` s. This is where the paper's IMU-assisted kinematics matters: the load
+    bends the arm away from what the spools say, so ``info`` also reports each estimator's
+    error against the ground truth.
+
+    **Action** (float32, [-1, 1], clipped): mode channels then 4 tendon servo goals.
+
+    **Observation**: common layout, then
+
+    ==============  ====  ============================================================
+    target          3     target tip position, arm base frame (m)
+    target_error    3     target minus the IMU-PCC tip estimate, arm base frame (m)
+    ==============  ====  ============================================================
+
+    then the previous action. The payload mass is not observed.
+
+    **Reward**: ``tracking = exp(-(e / 0.02 m)^2)`` with e the true tip distance to the
+    target; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
+
+    **Start state / episode end**: as hover-bend; 500 steps (10 s).
+
+    **Info**: ``tip_error_mm`` (true tip to target), ``imu_pcc_error_mm`` and
+    ``tendon_pcc_error_mm`` (each estimator against the true tip), ``tip_mass`` (kg).
+
+    **Arguments**: ``tip_mass`` ((low, high) kg, (0, 0.05)), ``target_period`` (s, 2.5),
+    ``max_target_alpha`` (rad, 1.0); all of ``AecomEnv``'s.
+
+    **Version history**: v0: initial release.
+    """
+
+    task_fields = (("target", 3), ("target_error", 3))
+
+    def __init__(self, tip_mass=(0.0, 0.05), target_period: float = 2.5,
+                 max_target_alpha: float = 1.0, **kwargs):
+        if not target_period > 0:
+            raise ValueError(f"target_period must be > 0 s, got {target_period!r}")
+        if not 0 < max_target_alpha <= 1.6:
+            raise ValueError(f"max_target_alpha must be in (0, 1.6] rad, got {max_target_alpha!r}")
+        self.target_period = float(target_period)
+        self.max_target_alpha = float(max_target_alpha)
+        super().__init__(tip_mass=tip_mass, **kwargs)
+
+    def _task_reset(self) -> None:
+        self._next_target_time = 0.0
+        self._task_update()
+
+    def _task_update(self) -> None:
+        if self.time_in_episode + 1e-9 >= self._next_target_time:
+            rng = self.np_random
+            alpha = self.max_target_alpha * np.sqrt(rng.uniform(0.05, 1.0))
+            beta = rng.uniform(-np.pi, np.pi)
+            self.target = kin.pcc_tip_position(alpha, beta, self.robot.params.arm_length)
+            self._next_target_time += self.target_period
+
+    def _task_observation(self, est) -> np.ndarray:
+        return np.concatenate([self.target, self.target - est.tip_base_imu_pcc])
+
+    def _tip_error(self) -> float:
+        return float(np.linalg.norm(self.true_arm_pose()[0] - self.target))
+
+    def _reward_terms(self, est) -> dict[str, float]:
+        return {"tracking": float(np.exp(-((self._tip_error() / 0.02) ** 2))),
+                **self._common_terms()}
+
+    def _task_info(self, est) -> dict:
+        true = self.robot.tip_pose(self.data)[0]
+        return {
+            "tip_error_mm": 1e3 * self._tip_error(),
+            "imu_pcc_error_mm": 1e3 * float(np.linalg.norm(est.tip_world_imu_pcc - true)),
+            "tendon_pcc_error_mm": 1e3 * float(np.linalg.norm(est.tip_world_tendon_pcc - true)),
+        }
+
+    def _render_markers(self):
+        pb, Rb = self.robot.arm_base_pose(self.data)
+        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.007, 0, 0], pb + Rb @ self.target,
+                 [0.1, 0.9, 0.1, 1])]
