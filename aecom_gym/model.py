@@ -331,12 +331,8 @@ class Robot:
 
 def mujoco_warnings(data: mujoco.MjData) -> dict[str, int]:
     """Non-zero MuJoCo warning counters, by name (e.g. ``{"BADQACC": 1}``)."""
-    out = {}
-    for w in mujoco.mjtWarning:
-        if w.name == "mjNWARNING":
-            continue
-        n = int(data.warning[int(w)].number)
-        if n:
-            out[w.name.removeprefix("mjWARN_")] = n
-    return out
+    counts = data.warning.number
+    return {name.removeprefix("mjWARN_"): int(counts[int(w)])
+            for name, w in mujoco.mjtWarning.__members__.items()
+            if name != "mjNWARNING" and counts[int(w)]}
 

@@ -418,7 +418,7 @@ class AecomEnv(gym.Env):
 
 
 def _warning_total(d: mujoco.MjData) -> int:
-    return int(sum(w.number for w in d.warning))
+    return int(d.warning.number.sum())
 
 
 def _perturb_quat(q: np.ndarray, rng: np.random.Generator, std: float) -> np.ndarray:

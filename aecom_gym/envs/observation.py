@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
@@ -98,6 +99,13 @@ def _canonical(q: np.ndarray) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
+def _mat_to_quat(R: np.ndarray) -> np.ndarray:
+    # MuJoCo's C routine: ~1 us, against tens for the vectorised numpy one on a single matrix
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+    return q
+
+
 class ObservationBuilder:
     """Builds the flat observation from readings.
 
@@ -148,7 +156,7 @@ class ObservationBuilder:
             r.uav_rates,
             r.servo_angles,
             r.tensions,
-            _canonical(kin.mat_to_quat(est.R_Sb_tip)),
+            _canonical(_mat_to_quat(est.R_Sb_tip)),
             r.imu_gyro,
             r.imu_accel,
             est.pcc_tendon,
