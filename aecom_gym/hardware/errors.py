@@ -1,0 +1,158 @@
+"""Exceptions of the hardware layer.
+
+Three families, one per link, so a control loop can tell a flaky servo bus from a dead sensor
+board:
+
+* :class:`STSError` and subclasses: the FeeTech STS servo bus (:mod:`.sts`).
+* :class:`BoardError` and subclasses: the sensor-board link (:mod:`.board`).
+* :class:`UavStateError` and subclasses: UAV state sources (:mod:`.uav_state`).
+
+Opening a serial port that does not exist raises :class:`PortNotFoundError`, which is also a
+:class:`FileNotFoundError` and names the port.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+
+class SerialPortError(OSError):
+    """A serial port could not be opened (missing, busy, no permission). ``.port`` names it."""
+
+    def __init__(self, port: str, message: str, errno_: int | None = None) -> None:
+        super().__init__(errno_, message)
+        self.port = port
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+class PortNotFoundError(SerialPortError, FileNotFoundError):
+    """The serial port does not exist (unplugged adapter, wrong path)."""
+
+
+class PortBusyError(SerialPortError):
+    """The port exists but another process holds it (pyserial ``exclusive=True`` lock)."""
+
+
+# --- STS servo bus ---------------------------------------------------------------------------
+
+
+class STSError(Exception):
+    """Base class of every STS servo-bus communication or servo error."""
+
+
+class STSTimeout(STSError, TimeoutError):
+    """No complete status frame arrived before the deadline.
+
+    Attributes:
+        servo_ids: the IDs that did not answer.
+        partial: replies that did arrive (sync read), ``{id: data}``.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        servo_ids: tuple[int, ...] = (),
+        partial: Mapping[int, bytes] | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.servo_ids = servo_ids
+        self.partial = dict(partial or {})
+
+
+class STSChecksumError(STSError):
+    """A status frame arrived with a checksum that does not match. ``.frame`` is the raw frame."""
+
+    def __init__(self, message: str, frame: bytes = b"") -> None:
+        super().__init__(message)
+        self.frame = frame
+
+
+class STSProtocolError(STSError):
+    """A well-formed frame that is not the expected answer: wrong ID, wrong length, bad echo,
+    or no header found in a long run of bytes."""
+
+
+class STSServoError(STSError):
+    """The servo answered with a non-zero ERROR byte (an alarm), see :class:`ServoErrorBit`.
+
+    The reply itself was valid, so its data is kept on the exception.
+
+    Attributes:
+        servo_id: the first servo that reported an alarm.
+        bits: its ERROR byte.
+        names: decoded bit names, e.g. ``("overload",)``.
+        errors: ``{id: bits}`` for every servo in the transaction that reported an alarm.
+        data: the reply data of ``servo_id`` (bytes, may be empty).
+        results: for sync reads and :meth:`STSBus.read_feedback`, every reply decoded as the
+            call would have returned it.
+    """
+
+    def __init__(
+        self,
+        servo_id: int,
+        bits: int,
+        *,
+        errors: Mapping[int, int] | None = None,
+        data: bytes = b"",
+        results: Mapping[int, Any] | None = None,
+    ) -> None:
+        from .sts_codec import error_names
+
+        self.servo_id = servo_id
+        self.bits = bits
+        self.names = error_names(bits)
+        self.errors = dict(errors or {servo_id: bits})
+        self.data = data
+        self.results = dict(results or {})
+        detail = ", ".join(f"servo {i}: {'|'.join(error_names(b))}" for i, b in self.errors.items())
+        super().__init__(f"servo alarm ({detail})")
+
+
+# --- Sensor board ----------------------------------------------------------------------------
+
+
+class BoardError(Exception):
+    """Base class of every sensor-board link error."""
+
+
+class BoardTimeout(BoardError, TimeoutError):
+    """No valid answer (or no new sample) from the board before the deadline."""
+
+
+class BoardStaleError(BoardTimeout):
+    """Samples arrive but the board timestamp has not advanced for longer than allowed."""
+
+
+class BoardCRCError(BoardError):
+    """A frame with a bad CRC arrived where an answer was expected."""
+
+
+class BoardVersionError(BoardError):
+    """The board speaks another protocol version. ``.got`` and ``.expected`` are the versions."""
+
+    def __init__(self, got: int, expected: int) -> None:
+        super().__init__(f"sensor board speaks protocol version {got}, this host speaks {expected}")
+        self.got = got
+        self.expected = expected
+
+
+class BoardNack(BoardError):
+    """The board rejected a request. ``.code`` is the NACK code (see :class:`.board.NackCode`)."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+# --- UAV state -------------------------------------------------------------------------------
+
+
+class UavStateError(Exception):
+    """Base class of UAV state source errors."""
+
+
+class UavStateStale(UavStateError, TimeoutError):
+    """The newest UAV state is older than the source's staleness limit (or none arrived yet)."""
