@@ -72,7 +72,7 @@ class AerialGraspEnv(AecomEnv):
     **Version history**: v0: initial release.
     """
 
-    task_fields = (("object_error", 3), ("object_height", 1), ("gripper", 1))
+    task_fields = (("object_error", 3, 10.0), ("object_height", 1, 10.0), ("gripper", 1, 0.1))
     has_gripper = True
 
     def __init__(self, object_range: float = 0.2, lift_height: float = 0.1,

@@ -30,6 +30,7 @@ from aecom_gym.model import Robot, load_model
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
 GROUND_CLEARANCE = 0.1  # m: UAV body below this height has crashed
 MAX_SETPOINT_DISTANCE = 3.0  # m: further than this from the set point is a fly-away
+SETPOINT_SPEED = 0.5  # m/s: slew limit of the set point in arm+setpoint mode, per axis
 
 
 class AecomEnv(gym.Env):
@@ -53,8 +54,8 @@ class AecomEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
-    #: the task's extra observation fields, ((name, size), ...)
-    task_fields: tuple[tuple[str, int], ...] = ()
+    #: the task's extra observation fields, ((name, size, bound), ...)
+    task_fields: tuple[tuple[str, int, float], ...] = ()
     #: whether the task adds a gripper channel to the action
     has_gripper = False
 
@@ -73,8 +74,10 @@ class AecomEnv(gym.Env):
         **unknown: Any,
     ):
         if unknown:
-            allowed = sorted(inspect.signature(type(self).__init__).parameters)
-            allowed = [a for a in allowed if a not in ("self", "unknown")]
+            allowed = sorted({
+                name for cls in type(self).__mro__ if issubclass(cls, AecomEnv)
+                for name, par in inspect.signature(cls.__init__).parameters.items()
+                if name != "self" and par.kind is not par.VAR_KEYWORD})
             raise ValueError(f"unknown argument(s) {sorted(unknown)} for {type(self).__name__}; "
                              f"allowed: {allowed}")
         if action_mode not in ACTION_MODES:
@@ -126,7 +129,8 @@ class AecomEnv(gym.Env):
                                self.robot.mount_transform())
         self.observer = ObservationBuilder(geometry, self.task_fields, self.actions.dim)
         self.obs_layout = self.observer.layout
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.observer.size,), np.float32)
+        high = self.observer.high
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
 
         # the flight controller knows the nominal robot, not the randomised one
         self.flight = SlidingModeFlightController(FlightParams.from_model(self.model))
@@ -222,14 +226,22 @@ class AecomEnv(gym.Env):
         target = self._servo_queue[0]
         if self.has_gripper:
             d.ctrl[ids.gripper_actuator] = self.actions.gripper_opening(a)
+        offset_rate = np.zeros(3)
         if self.actions.mode == "arm+setpoint":
-            self.setpoint_offset = self.actions.setpoint_offset(a)
+            # like a flight stack's trajectory generator: the reference slews to the commanded
+            # offset at a bounded speed, and that speed is fed forward
+            max_step = SETPOINT_SPEED * self.dt
+            step = np.clip(self.actions.setpoint_offset(a) - self.setpoint_offset, -max_step,
+                           max_step)
+            self.setpoint_offset = self.setpoint_offset + step
+            offset_rate = step / self.dt
+        reference_velocity = self.setpoint_velocity + offset_rate
         tick = self.substeps * self.timestep
         servo_step = self.robot.params.servo_max_speed * self.robot.params.spool_radius * tick
         for _ in range(self.flight_ticks):
             self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
             d.ctrl[ids.servo_actuators] = self._servo_goal
-            d.ctrl[ids.rotor_actuators] = self._rotor_command(a, tick)
+            d.ctrl[ids.rotor_actuators] = self._rotor_command(a, tick, reference_velocity)
             mujoco.mj_step(m, d, nstep=self.substeps)
         self.time_in_episode += self.dt
         self._action_change = a - self.previous_action
@@ -294,7 +306,7 @@ class AecomEnv(gym.Env):
         self.tip_mass = float(rng.uniform(*self.tip_mass_range))
         _set_payload(m, ids.payload_body, self.tip_mass)
 
-    def _rotor_command(self, a: np.ndarray, tick: float) -> np.ndarray:
+    def _rotor_command(self, a: np.ndarray, tick: float, velocity_ref: np.ndarray) -> np.ndarray:
         d, mode = self.data, self.actions.mode
         if mode == "rotors":
             return self.actions.rotor_thrusts(a)
@@ -305,7 +317,7 @@ class AecomEnv(gym.Env):
         # the flight controller sees the motion-capture state, like on the real robot
         return self.flight(
             d.qpos[0:3], d.qvel[0:3], quat, omega,
-            self.setpoint + self.setpoint_offset, self.setpoint_velocity, 0.0, 0.0, dt=tick,
+            self.setpoint + self.setpoint_offset, velocity_ref, 0.0, 0.0, dt=tick,
         )
 
     def _read_sensors(self) -> Readings:

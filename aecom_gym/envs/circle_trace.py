@@ -46,7 +46,7 @@ class CircleTraceEnv(AecomEnv):
     **Version history**: v0: initial release.
     """
 
-    task_fields = (("target_error", 3), ("phase", 2))
+    task_fields = (("target_error", 3, 10.0), ("phase", 2, 1.0))
 
     def __init__(self, radius: float = 0.04, period: float = 4.0, plane: str = "horizontal",
                  uav_amplitude: float = 0.05, **kwargs):

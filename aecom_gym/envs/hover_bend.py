@@ -49,7 +49,7 @@ class HoverBendEnv(AecomEnv):
     **Version history**: v0: initial release.
     """
 
-    task_fields = (("target", 2), ("target_error", 2))
+    task_fields = (("target", 2, np.pi), ("target_error", 2, 2 * np.pi))
 
     def __init__(self, target_period: float = 2.5, max_target_alpha: float = 1.0, **kwargs):
         if not target_period > 0:

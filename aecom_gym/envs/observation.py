@@ -32,19 +32,21 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 
-COMMON_FIELDS: tuple[tuple[str, int], ...] = (
-    ("uav_position_error", 3),
-    ("uav_velocity", 3),
-    ("uav_attitude", 4),
-    ("uav_body_rates", 3),
-    ("servo_angles", 4),
-    ("tendon_tensions", 4),
-    ("tip_attitude", 4),
-    ("tip_gyro", 3),
-    ("tip_accel", 3),
-    ("pcc_tendon", 2),
-    ("pcc_imu", 2),
-    ("tip_position_imu_pcc", 3),
+#: (name, size, bound): the observation space is [-bound, bound] per entry, and readings beyond
+#: it (sensor saturation) are clipped to it
+COMMON_FIELDS: tuple[tuple[str, int, float], ...] = (
+    ("uav_position_error", 3, 10.0),
+    ("uav_velocity", 3, 20.0),
+    ("uav_attitude", 4, 1.0),
+    ("uav_body_rates", 3, 35.0),  # 2000 deg/s, the MPU9250's range
+    ("servo_angles", 4, 2 * np.pi),
+    ("tendon_tensions", 4, 100.0),
+    ("tip_attitude", 4, 1.0),
+    ("tip_gyro", 3, 35.0),
+    ("tip_accel", 3, 160.0),  # 16 g
+    ("pcc_tendon", 2, np.pi),
+    ("pcc_imu", 2, np.pi),
+    ("tip_position_imu_pcc", 3, 1.0),
 )
 
 
@@ -86,10 +88,10 @@ class ArmEstimate:
     T_W_Sb: np.ndarray  # (4, 4) arm base in the world (from the UAV state estimate)
 
 
-def layout_of(fields: tuple[tuple[str, int], ...]) -> dict[str, slice]:
+def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
     """Field name -> slice of the flat vector, in order, tiling it without gaps."""
     out, start = {}, 0
-    for name, size in fields:
+    for name, size, _ in fields:
         out[name] = slice(start, start + size)
         start += size
     return out
@@ -111,16 +113,18 @@ class ObservationBuilder:
 
     Args:
         geometry: arm geometry (model or calibration).
-        task_fields: the task's extra fields, ``((name, size), ...)``.
+        task_fields: the task's extra fields, ``((name, size, bound), ...)``.
         action_dim: size of the previous-action field.
     """
 
-    def __init__(self, geometry: ArmGeometry, task_fields: tuple[tuple[str, int], ...],
+    def __init__(self, geometry: ArmGeometry, task_fields: tuple[tuple[str, int, float], ...],
                  action_dim: int):
         self.geometry = geometry
-        self.fields = COMMON_FIELDS + tuple(task_fields) + (("previous_action", action_dim),)
+        self.fields = COMMON_FIELDS + tuple(task_fields) + (("previous_action", action_dim, 1.0),)
         self.layout = layout_of(self.fields)
-        self.size = sum(size for _, size in self.fields)
+        self.size = sum(size for _, size, _ in self.fields)
+        self.high = np.concatenate([np.full(size, bound) for _, size, bound in self.fields])
+        self.high = self.high.astype(np.float32)
 
     def estimate(self, r: Readings) -> ArmEstimate:
         """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py)."""
@@ -165,4 +169,5 @@ class ObservationBuilder:
             task,
             previous_action,
         )
-        return np.concatenate(parts).astype(np.float32)
+        obs = np.concatenate(parts).astype(np.float32)
+        return np.clip(obs, -self.high, self.high, out=obs)

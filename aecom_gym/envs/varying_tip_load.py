@@ -44,7 +44,7 @@ class VaryingTipLoadEnv(AecomEnv):
     **Version history**: v0: initial release.
     """
 
-    task_fields = (("target", 3), ("target_error", 3))
+    task_fields = (("target", 3, 1.0), ("target_error", 3, 2.0))
 
     def __init__(self, tip_mass=(0.0, 0.05), target_period: float = 2.5,
                  max_target_alpha: float = 1.0, **kwargs):
