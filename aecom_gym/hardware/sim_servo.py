@@ -263,7 +263,7 @@ class SimulatedServoBus(PtyServer):
 
     def _on_bytes(self, data: bytes, now: float) -> None:
         if self.echo:
-            self.send(data)
+            self.send(data, at=now)
         with self._lock:
             self._rx += data
             self._last_rx = now

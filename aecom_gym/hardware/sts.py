@@ -330,7 +330,11 @@ class STSBus:
             raise ValueError(f"{name} is not an EEPROM register")
         self.write_register(servo_id, "lock", 0)
         try:
-            self.write_register(servo_id, name, value)
+            if name == "id" and self.ack_writes:  # the ack may come from the old or new ID
+                frame = codec.write_frame(servo_id, reg.address, encode(reg, value))
+                self._retrying(lambda: self._transact_one(frame, servo_id, 0, also_id=value))
+            else:
+                self.write_register(servo_id, name, value)
         finally:
             target = value if name == "id" else servo_id
             self.write_register(target, "lock", 1)
@@ -411,7 +415,9 @@ class STSBus:
         assert last is not None
         raise last
 
-    def _transact_one(self, frame: bytes, servo_id: int, data_len: int) -> bytes:
+    def _transact_one(
+        self, frame: bytes, servo_id: int, data_len: int, also_id: int | None = None
+    ) -> bytes:
         self.stats.transactions += 1
         start = self._send(frame)
         deadline = start + self._wire_s(len(frame) + 6 + data_len) + self.timeout_s
@@ -422,7 +428,7 @@ class STSBus:
                 f"servo {servo_id}: no reply within {1e3 * (deadline - start):.1f} ms ({exc})",
                 (servo_id,),
             ) from None
-        if packet.servo_id != servo_id:
+        if packet.servo_id not in (servo_id, also_id):
             self.stats.protocol_errors += 1
             raise STSProtocolError(f"asked servo {servo_id}, servo {packet.servo_id} answered")
         if len(packet.params) != data_len:

@@ -55,14 +55,8 @@ class ServoErrorBit(enum.IntFlag):
 
 def error_names(bits: int) -> tuple[str, ...]:
     """Lower-case names of the set bits; undocumented bits come out as ``"bit4"`` etc."""
-    names = []
-    for bit in range(8):
-        if bits & (1 << bit):
-            try:
-                names.append(str(ServoErrorBit(1 << bit).name).lower())
-            except ValueError:
-                names.append(f"bit{bit}")
-    return tuple(names)
+    known = {int(m): str(m.name).lower() for m in ServoErrorBit}
+    return tuple(known.get(1 << bit, f"bit{bit}") for bit in range(8) if bits & (1 << bit))
 
 
 def checksum(body: bytes | bytearray) -> int:

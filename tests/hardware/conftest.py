@@ -1,0 +1,60 @@
+"""Fixtures for the hardware-layer tests: simulated servo bus and sensor board on ptys."""
+
+from __future__ import annotations
+
+import pytest
+
+serial = pytest.importorskip("serial")
+
+
+@pytest.fixture
+def sim():
+    """Four real-time simulated STS servos (IDs 1-4) on a pty."""
+    from aecom_gym.hardware.sim_servo import SimulatedServoBus
+
+    with SimulatedServoBus() as bus:
+        yield bus
+        assert bus.error is None, bus.error
+
+
+@pytest.fixture
+def manual_sim():
+    """Four simulated servos whose time moves only through ``step``."""
+    from aecom_gym.hardware.sim_servo import SimulatedServoBus
+
+    with SimulatedServoBus(realtime=False) as bus:
+        yield bus
+        assert bus.error is None, bus.error
+
+
+@pytest.fixture
+def bus(sim):
+    """Our driver on the simulated bus."""
+    from aecom_gym.hardware.sts import STSBus
+
+    with STSBus(sim.port, timeout_s=0.01, retries=2) as b:
+        yield b
+
+
+@pytest.fixture
+def raw(sim):
+    """A plain pyserial port on the simulated bus (not our driver)."""
+    with serial.Serial(sim.port, 1_000_000, timeout=0.05) as port:
+        yield port
+
+
+@pytest.fixture
+def board_sim():
+    from aecom_gym.hardware.sim_board import SimulatedSensorBoard
+
+    with SimulatedSensorBoard() as board:
+        yield board
+        assert board.error is None, board.error
+
+
+@pytest.fixture
+def board(board_sim):
+    from aecom_gym.hardware.board import SensorBoard
+
+    with SensorBoard(board_sim.port, timeout_s=0.02, retries=1) as b:
+        yield b
