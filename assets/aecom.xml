@@ -85,7 +85,7 @@
       <freejoint name="root"/>
       <!-- frame + battery + DJI Manifold 2 + PixRacer + 4 T-motor F90 + 4 STS3032 tendon servos -->
       <inertial pos="0 0 0" mass="1.6" diaginertia="0.018 0.018 0.032"/>
-      <camera name="track" pos="0 -1.2 0.3" xyaxes="1 0 0 0 0.25 1" mode="trackcom"/>
+      <camera name="track" pos="0.3 -0.85 -0.12" xyaxes="0.94 0.34 0 -0.03 0.09 1" fovy="60" mode="trackcom"/>
       <geom name="uav_body_visual" class="visual" type="box" size="0.07 0.05 0.03" material="carbon"/>
       <geom name="uav_body_collision" class="collision" type="box" size="0.07 0.05 0.03" mass="0"/>
       <geom name="arm_fr_visual" class="visual" type="capsule" fromto="0 0 0.01 0.16 -0.16 0.01" size="0.008" material="carbon"/>
