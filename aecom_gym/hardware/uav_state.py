@@ -168,7 +168,8 @@ class MavlinkSource(_Closable):
         connection: an already open pymavlink connection (then ``url`` is only a label).
     """
 
-    _TYPES = ("ATTITUDE_QUATERNION", "ATTITUDE", "LOCAL_POSITION_NED")
+    # A list: pymavlink wraps anything that is not a list or set (a tuple too) in a list.
+    _TYPES = ["ATTITUDE_QUATERNION", "ATTITUDE", "LOCAL_POSITION_NED"]
 
     def __init__(
         self,
