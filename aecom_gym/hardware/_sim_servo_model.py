@@ -13,11 +13,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from .registers import EEPROM_END, MEMORY_SIZE, REG, REGISTERS, decode, default_memory, encode
+from .registers import EEPROM_END, MEMORY_SIZE, REG, REGISTERS, default_memory
 from .sts_codec import ServoErrorBit
 
 _READ_ONLY = frozenset(a for r in REGISTERS if r.access == "R" for a in range(r.address, r.end))
 _A = {r.name: r.address for r in REGISTERS}
+_SPEC = {r.name: (r.address, r.end, r.sign_bit, r.size) for r in REGISTERS}
 
 
 @dataclass(frozen=True)
@@ -94,12 +95,18 @@ class SimServo:
     # --- memory ----------------------------------------------------------------------------
 
     def get(self, name: str) -> int:
-        reg = REG[name]
-        return decode(reg, bytes(self.mem[reg.address : reg.end]))
+        start, end, sign_bit, _ = _SPEC[name]
+        raw = int.from_bytes(self.mem[start:end], "little")
+        if sign_bit is not None and raw >> sign_bit & 1:
+            return -(raw & ~(1 << sign_bit))
+        return raw
 
     def put(self, name: str, value: int) -> None:
-        reg = REG[name]
-        self.mem[reg.address : reg.end] = encode(reg, value)
+        """Store a value the caller has already range-checked (hot path: no validation)."""
+        start, end, sign_bit, size = _SPEC[name]
+        if sign_bit is not None and value < 0:
+            value = -value | 1 << sign_bit
+        self.mem[start:end] = value.to_bytes(size, "little")
 
     @property
     def servo_id(self) -> int:
@@ -204,12 +211,13 @@ class SimServo:
 
     def advance(self, dt: float, *, motion: bool) -> None:
         """Integrate ``dt`` seconds in sub-steps of <= 1 ms (the command is constant)."""
+        cmd = self.command()
         if motion and dt > 0:
             n = max(1, min(200, math.ceil(dt / 1e-3)))
-            cmd, dz = self.command(), self.dead_zone()
+            dz = self.dead_zone()
             for _ in range(n):
                 self._move(cmd, dz, dt / n)
-        self.update_feedback(dt)
+        self.update_feedback(dt, cmd)
 
     def _move(self, cmd: ServoCommand, dz: int, h: float) -> None:
         m = self.model
@@ -240,9 +248,11 @@ class SimServo:
             self.vel = 0.0
         self.pos = new
 
-    def update_feedback(self, dt: float) -> None:
+    def update_feedback(self, dt: float, cmd: ServoCommand | None = None) -> None:
         """Refresh registers 56-70 from the state; accumulate the overload timer by ``dt``."""
-        m, cmd = self.model, self.command()
+        m = self.model
+        if cmd is None:
+            cmd = self.command()
         present = round(self.pos)
         if not self.multi_turn:
             present %= 4096

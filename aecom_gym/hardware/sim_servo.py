@@ -218,7 +218,9 @@ class SimulatedServoBus(PtyServer):
     def write_register(self, servo_id: int, name: str, value: int) -> None:
         """Backdoor write (ignores access and lock rules; no side effects)."""
         with self._lock:
-            self._servo(servo_id).put(name, value)
+            servo = self._servo(servo_id)
+            reg = REG[name]
+            servo.mem[reg.address : reg.end] = encode(reg, value)
 
     def memory(self, servo_id: int) -> bytes:
         """A copy of the servo's memory image."""
@@ -457,10 +459,12 @@ class SimulatedServoBus(PtyServer):
             return {s.servo_id: s.get(name) for s in self._servos}
 
     def _set_raw(self, name: str, value: int, servo_id: int | None) -> None:
+        data = encode(name, value)  # validates the range
+        reg = REG[name]
         with self._lock:
             self._sync_clock()
             for servo in self._select(servo_id):
-                servo.put(name, value)
+                servo.mem[reg.address : reg.end] = data
                 servo.update_feedback(0.0)
 
     def _sync_clock(self) -> None:

@@ -1,0 +1,82 @@
+"""Package-level contracts: optional dependency, lazy imports, port errors, tick helper."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("serial")
+
+from aecom_gym.hardware.board import SensorBoard  # noqa: E402
+from aecom_gym.hardware.errors import PortBusyError, PortNotFoundError  # noqa: E402
+from aecom_gym.hardware.sts import STSBus  # noqa: E402
+
+pytestmark = pytest.mark.timeout(60)
+MISSING = "/dev/aecom-no-such-port"
+
+
+def run_python(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=50)
+
+
+def test_hardware_import_without_pyserial_says_how_to_install():
+    res = run_python("import sys; sys.modules['serial'] = None; import aecom_gym.hardware")
+    assert res.returncode != 0
+    assert "ImportError" in res.stderr
+    assert "pip install aecom-gym[hardware]" in res.stderr
+
+
+def test_core_import_never_loads_the_hardware_layer():
+    res = run_python(
+        "import sys; sys.modules['serial'] = None; import aecom_gym; "
+        "assert 'aecom_gym.hardware' not in sys.modules; print('ok')"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
+
+
+def test_hardware_names_are_lazy():
+    res = run_python(
+        "import sys, aecom_gym.hardware as h; "
+        "assert 'pymavlink' not in sys.modules and 'aecom_gym.hardware.sts' not in sys.modules; "
+        "h.STSBus; assert 'aecom_gym.hardware.sts' in sys.modules; "
+        "assert sorted(h.__all__) == sorted(h._EXPORTS); [getattr(h, n) for n in h.__all__]; "
+        "print('ok')"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize("opener", [STSBus, SensorBoard], ids=["servo-bus", "board"])
+def test_missing_port_is_a_clear_error(opener):
+    with pytest.raises(PortNotFoundError) as info:
+        opener(MISSING)
+    assert isinstance(info.value, FileNotFoundError)
+    assert info.value.port == MISSING
+    assert MISSING in str(info.value)
+
+
+def test_busy_port_is_a_clear_error(sim):
+    with STSBus(sim.port):
+        with pytest.raises(PortBusyError, match="in use"):
+            STSBus(sim.port)
+
+
+def test_tick_helper_measures_and_budgets():
+    path = Path(__file__).with_name("hw_tick.py")
+    spec = importlib.util.spec_from_file_location("hw_tick", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["hw_tick"] = mod  # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    budget = mod.wire_budget()
+    assert budget.servo_bytes == 20 + 12 + 4 * 21
+    assert budget.board_bytes == 9 + 87
+    assert budget.servo_ms == pytest.approx(1.16)
+    timing = mod.measure_tick(n_ticks=30, warmup=5)
+    assert 0 < timing.median_ms <= timing.p99_ms <= timing.max_ms
+    assert timing.read_ms > 0 and timing.board_ms > 0
