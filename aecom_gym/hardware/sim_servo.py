@@ -32,6 +32,7 @@ and :meth:`set_external_load`, and call :meth:`step` with the physics ``dt``.
 
 from __future__ import annotations
 
+import collections
 import enum
 import math
 import time
@@ -130,6 +131,8 @@ class SimulatedServoBus(PtyServer):
         self.wire_timing = wire_timing
         self.frame_timeout_s = frame_timeout_s
         self.stats = SimBusStats()
+        self.requests: collections.deque[codec.Packet] = collections.deque(maxlen=256)
+        """The last 256 valid instruction frames received, oldest first (for tests, logs)."""
         self._servos: list[SimServo] = []
         for servo_id in ids:
             mem = default_memory(servo_id)
@@ -311,6 +314,7 @@ class SimulatedServoBus(PtyServer):
                 continue
             del buf[:total]
             self.stats.frames += 1
+            self.requests.append(packet)
             self._sync_clock()
             self._dispatch(packet, now, len(frame))
 

@@ -25,7 +25,6 @@ Example:
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from types import TracebackType
@@ -33,86 +32,22 @@ from typing import TypeVar
 
 from . import sts_codec as codec
 from ._serial import open_port
+from ._sts_link import StatusLink
 from .errors import STSChecksumError, STSError, STSProtocolError, STSServoError, STSTimeout
-from .registers import REG, Register, decode, decode_block, encode
-from .sts_codec import BROADCAST_ID, HEADER, Packet
+from .registers import REG, Register, decode, encode
+from .sts_codec import BROADCAST_ID
+from .sts_types import FEEDBACK_ADDRESS, FEEDBACK_LENGTH, BusStats, ServoFeedback
 
-FEEDBACK_ADDRESS = 56
-FEEDBACK_LENGTH = 15
-"""One READ of 15 bytes at 56 covers position, speed, load, voltage, temperature, the
-REG_WRITE flag, status, moving, goal and current."""
+__all__ = [
+    "FEEDBACK_ADDRESS",
+    "FEEDBACK_LENGTH",
+    "BusStats",
+    "STSBus",
+    "STSBusConfig",
+    "ServoFeedback",
+]
 
-_BITS_PER_BYTE = 10  # 8N1
-_MAX_JUNK = 512  # bytes skipped while hunting a header before giving up
 _T = TypeVar("_T")
-
-
-@dataclass(frozen=True)
-class ServoFeedback:
-    """Decoded feedback block (registers 56-70) of one servo; raw register units.
-
-    Attributes:
-        position: present position, steps (4096 per turn; signed in multi-turn mode).
-        speed: present speed, servo speed units (signed).
-        load: motor PWM duty, 0.1 % (signed, sign bit 10); ~ torque only at stall.
-        voltage: supply voltage, 0.1 V.
-        temperature: degrees Celsius.
-        registered: a REG_WRITE is waiting for ACTION.
-        status: alarm bits (:class:`ServoErrorBit` layout).
-        moving: the servo is still moving to its goal.
-        goal: goal position being tracked, steps.
-        current: motor current, 6.5 mA units (signed).
-    """
-
-    position: int
-    speed: int
-    load: int
-    voltage: int
-    temperature: int
-    registered: bool
-    status: int
-    moving: bool
-    goal: int
-    current: int
-
-    @classmethod
-    def from_bytes(cls, data: bytes) -> ServoFeedback:
-        """Decode the 15 bytes read at :data:`FEEDBACK_ADDRESS`."""
-        if len(data) != FEEDBACK_LENGTH:
-            raise ValueError(f"feedback block is {FEEDBACK_LENGTH} bytes, got {len(data)}")
-        v = decode_block(FEEDBACK_ADDRESS, data)
-        return cls(
-            position=v["present_position"],
-            speed=v["present_speed"],
-            load=v["present_load"],
-            voltage=v["present_voltage"],
-            temperature=v["present_temperature"],
-            registered=bool(v["registered"]),
-            status=v["status"],
-            moving=bool(v["moving"]),
-            goal=v["present_goal"],
-            current=v["present_current"],
-        )
-
-    @property
-    def voltage_v(self) -> float:
-        """Supply voltage in volts."""
-        return self.voltage / 10.0
-
-    @property
-    def current_a(self) -> float:
-        """Motor current in amperes (6.5 mA per count)."""
-        return self.current * 0.0065
-
-    @property
-    def load_fraction(self) -> float:
-        """PWM duty in [-1, 1]."""
-        return self.load / 1000.0
-
-    @property
-    def alarms(self) -> tuple[str, ...]:
-        """Names of the set status bits."""
-        return codec.error_names(self.status)
 
 
 @dataclass(frozen=True)
@@ -136,18 +71,6 @@ class STSBusConfig:
             strip_echo=self.strip_echo,
             ack_writes=self.ack_writes,
         )
-
-
-@dataclass
-class BusStats:
-    """Counters since the bus was opened (for diagnostics and logging)."""
-
-    transactions: int = 0
-    retries: int = 0
-    timeouts: int = 0
-    checksum_errors: int = 0
-    protocol_errors: int = 0
-    servo_errors: int = 0
 
 
 class STSBus:
@@ -190,8 +113,8 @@ class STSBus:
         self.strip_echo = strip_echo
         self.ack_writes = ack_writes
         self.stats = BusStats()
-        self._rx = bytearray()
         self._ser = open_port(port, baudrate, what="STS servo bus")
+        self._link = StatusLink(self._ser, baudrate, timeout_s, strip_echo, self.stats)
 
     # --- lifetime --------------------------------------------------------------------------
 
@@ -268,7 +191,7 @@ class STSBus:
         if len(lengths) != 1:
             raise ValueError(f"sync_write needs equal-length data, got lengths {sorted(lengths)}")
         frame = codec.sync_write_frame(address, lengths.pop(), data)
-        self._send(frame)
+        self._link.send(frame)
         self.stats.transactions += 1
 
     def sync_read(self, address: int, length: int, servo_ids: Iterable[int]) -> dict[int, bytes]:
@@ -381,27 +304,10 @@ class STSBus:
 
     def _send_maybe_acked(self, frame: bytes, servo_id: int) -> None:
         if servo_id == BROADCAST_ID or not self.ack_writes:
-            self._send(frame)
+            self._link.send(frame)
             self.stats.transactions += 1
             return
         self._retrying(lambda: self._transact_one(frame, servo_id, 0))
-
-    def _wire_s(self, n_bytes: int) -> float:
-        return n_bytes * _BITS_PER_BYTE / self.baudrate
-
-    def _send(self, frame: bytes) -> float:
-        """Flush stale input, send, strip the echo; returns the time the request went out."""
-        self._ser.reset_input_buffer()
-        self._rx.clear()
-        self._ser.write(frame)
-        start = time.monotonic()
-        if self.strip_echo:
-            deadline = start + 2 * self._wire_s(len(frame)) + self.timeout_s
-            echo = self._take(len(frame), deadline, "echo of the request")
-            if echo != frame:
-                self.stats.protocol_errors += 1
-                raise STSProtocolError(f"echo mismatch: sent {frame.hex(' ')}, got {echo.hex(' ')}")
-        return start
 
     def _retrying(self, op: Callable[[], _T]) -> _T:
         last: STSError | None = None
@@ -419,10 +325,10 @@ class STSBus:
         self, frame: bytes, servo_id: int, data_len: int, also_id: int | None = None
     ) -> bytes:
         self.stats.transactions += 1
-        start = self._send(frame)
-        deadline = start + self._wire_s(len(frame) + 6 + data_len) + self.timeout_s
+        start = self._link.send(frame)
+        deadline = start + self._link.wire_s(len(frame) + 6 + data_len) + self.timeout_s
         try:
-            packet = self._read_status(deadline)
+            packet = self._link.read_status(deadline)
         except STSTimeout as exc:
             raise STSTimeout(
                 f"servo {servo_id}: no reply within {1e3 * (deadline - start):.1f} ms ({exc})",
@@ -452,13 +358,13 @@ class STSBus:
         """One SYNC_READ attempt; fills ``results``/``errors``; returns the failure, if any."""
         self.stats.transactions += 1
         frame = codec.sync_read_frame(address, length, ids)
-        start = self._send(frame)
-        deadline = start + self._wire_s(len(frame) + len(ids) * (6 + length)) + self.timeout_s
+        start = self._link.send(frame)
+        deadline = start + self._link.wire_s(len(frame) + len(ids) * (6 + length)) + self.timeout_s
         failure: STSError | None = None
         last_id = ids[-1]
         while True:
             try:
-                packet = self._read_status(deadline)
+                packet = self._link.read_status(deadline)
             except STSTimeout:
                 missing = tuple(i for i in ids if i not in results)
                 if failure is None and missing:
@@ -485,56 +391,6 @@ class STSBus:
                     errors[packet.servo_id] = packet.error
             if packet.servo_id == last_id or all(i in results for i in ids):
                 return failure
-
-    def _take(self, n: int, deadline: float, what: str) -> bytes:
-        """Exactly ``n`` bytes from the local buffer and the port, before ``deadline``."""
-        buf = self._rx
-        while len(buf) < n:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self.stats.timeouts += 1
-                raise STSTimeout(f"timed out waiting for {what} ({len(buf)}/{n} bytes)")
-            self._ser.timeout = remaining
-            chunk = self._ser.read(max(n - len(buf), self._ser.in_waiting))
-            buf += chunk
-        out = bytes(buf[:n])
-        del buf[:n]
-        return out
-
-    def _peek(self, n: int, deadline: float) -> bytearray:
-        buf = self._rx
-        while len(buf) < n:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self.stats.timeouts += 1
-                raise STSTimeout(f"timed out waiting for a status frame ({len(buf)} bytes)")
-            self._ser.timeout = remaining
-            buf += self._ser.read(max(n - len(buf), self._ser.in_waiting))
-        return buf
-
-    def _read_status(self, deadline: float) -> Packet:
-        """Next valid-looking status frame: hunt the header, check LEN and checksum."""
-        skipped = 0
-        while True:
-            buf = self._peek(5, deadline)
-            at = buf.find(HEADER)
-            if at != 0:
-                drop = at if at > 0 else (len(buf) - 1 if buf[-1] == 0xFF else len(buf))
-                del buf[:drop]
-                skipped += drop
-            elif codec.plausible_header(buf, status=True):
-                frame = self._take(buf[3] + 4, deadline, "the rest of a status frame")
-                try:
-                    return codec.parse_frame(frame)
-                except STSChecksumError:
-                    self.stats.checksum_errors += 1
-                    raise
-            else:
-                del buf[:1]
-                skipped += 1
-            if skipped > _MAX_JUNK:
-                self.stats.protocol_errors += 1
-                raise STSProtocolError(f"no status header in {skipped} bytes")
 
 
 def _writable(name: str) -> Register:

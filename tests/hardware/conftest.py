@@ -6,6 +6,10 @@ import pytest
 
 serial = pytest.importorskip("serial")
 
+MARGIN_S = 0.05
+"""Reply margin for tests that do not measure timing: generous, because the simulators share
+the CPUs with the test (and with whatever else runs on a CI machine)."""
+
 
 @pytest.fixture
 def sim():
@@ -32,7 +36,7 @@ def bus(sim):
     """Our driver on the simulated bus."""
     from aecom_gym.hardware.sts import STSBus
 
-    with STSBus(sim.port, timeout_s=0.01, retries=2) as b:
+    with STSBus(sim.port, timeout_s=MARGIN_S, retries=2) as b:
         yield b
 
 
@@ -56,5 +60,5 @@ def board_sim():
 def board(board_sim):
     from aecom_gym.hardware.board import SensorBoard
 
-    with SensorBoard(board_sim.port, timeout_s=0.02, retries=1) as b:
+    with SensorBoard(board_sim.port, timeout_s=MARGIN_S, retries=1) as b:
         yield b

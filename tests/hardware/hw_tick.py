@@ -106,8 +106,8 @@ def measure_tick(
     total, parts = [], ([], [], [])
     with (
         _simulators(separate_process) as (servo_port, board_port),
-        STSBus(servo_port) as bus,
-        SensorBoard(board_port) as board,
+        STSBus(servo_port, timeout_s=0.05) as bus,  # generous: the simulators share the CPUs
+        SensorBoard(board_port, timeout_s=0.05) as board,
     ):
         bus.set_torque_enable(IDS, True)
         for k in range(warmup + n_ticks):

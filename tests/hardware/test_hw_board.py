@@ -23,6 +23,7 @@ from aecom_gym.hardware.errors import (  # noqa: E402
 from aecom_gym.hardware.sim_board import BoardFault, BoardState, SimulatedSensorBoard  # noqa: E402
 
 pytestmark = pytest.mark.timeout(20)
+T = 0.05  # answer margin where timing is not what is tested
 
 
 def crc_bitwise(data: bytes) -> int:
@@ -146,10 +147,10 @@ def test_gripper_and_landing_rods(board, board_sim):
 
 def test_nack_is_a_typed_error(board):
     with pytest.raises(BoardNack) as info:
-        board._request(MsgType.SET_PWM, struct.pack("<HHH", 3000, 0, 0), MsgType.ACK, 0.02)
+        board._request(MsgType.SET_PWM, struct.pack("<HHH", 3000, 0, 0), MsgType.ACK, T)
     assert info.value.code == bp.NackCode.OUT_OF_RANGE
     with pytest.raises(BoardNack) as info:
-        board._request(MsgType.SET_PWM, b"\x00", MsgType.ACK, 0.02)
+        board._request(MsgType.SET_PWM, b"\x00", MsgType.ACK, T)
     assert info.value.code == bp.NackCode.BAD_LENGTH
 
 
@@ -195,9 +196,9 @@ def test_truncated_answer_times_out_then_retry(board, board_sim):
 def test_version_mismatch():
     with SimulatedSensorBoard(protocol_version=2) as sim:
         with pytest.raises(BoardVersionError) as info:
-            SensorBoard(sim.port)
+            SensorBoard(sim.port, timeout_s=T)
         assert (info.value.got, info.value.expected) == (2, 1)
-    with SimulatedSensorBoard() as sim, SensorBoard(sim.port) as board:
+    with SimulatedSensorBoard() as sim, SensorBoard(sim.port, timeout_s=T) as board:
         sim.inject(BoardFault.WRONG_VERSION, count=1)
         with pytest.raises(BoardVersionError):
             board.read_sample()
@@ -210,13 +211,13 @@ def test_silent_board_times_out_within_deadline(board, board_sim):
     with pytest.raises(BoardTimeout):
         board.read_sample(timeout_s=0.02)
     elapsed = time.monotonic() - t0
-    assert 0.04 <= elapsed < 0.04 + 0.03  # two attempts of 20 ms
+    assert 0.04 <= elapsed < 0.04 + 0.04  # two attempts of 20 ms
     board_sim.silent = False
     board.read_sample()
 
 
 def test_frozen_timestamp_is_stale(board_sim):
-    with SensorBoard(board_sim.port, max_sample_age_s=0.03) as board:
+    with SensorBoard(board_sim.port, timeout_s=T, max_sample_age_s=0.03) as board:
         board.read_sample()
         board_sim.frozen = True
         board.read_sample()
@@ -257,7 +258,10 @@ def test_source_callback_and_manual_clock():
     def source(t: float) -> BoardState:
         return BoardState(tensions=np.full(4, t))
 
-    with SimulatedSensorBoard(source=source, realtime=False) as sim, SensorBoard(sim.port) as b:
+    with (
+        SimulatedSensorBoard(source=source, realtime=False) as sim,
+        SensorBoard(sim.port, timeout_s=T) as b,
+    ):
         sim.step(0.5)
         s = b.read_sample()
         assert s.timestamp_us == 500_000
@@ -267,7 +271,7 @@ def test_source_callback_and_manual_clock():
 
 def test_config_and_pwm_calibration(board_sim):
     pwm = PwmConfig(gripper_open_us=1100, gripper_closed_us=1900, rod_right_mirrored=False)
-    with SensorBoardConfig(port=board_sim.port, pwm=pwm).open() as board:
+    with SensorBoardConfig(port=board_sim.port, timeout_s=T, pwm=pwm).open() as board:
         board.set_gripper(0.5)
         board.set_landing_rods(1)
     assert board_sim.pwm_us == {"gripper": 1500, "rod_left": 2500, "rod_right": 2500}

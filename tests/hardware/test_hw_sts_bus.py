@@ -20,6 +20,7 @@ from aecom_gym.hardware.sts import ServoFeedback, STSBus, STSBusConfig  # noqa: 
 
 pytestmark = pytest.mark.timeout(20)
 IDS = (1, 2, 3, 4)
+T = 0.05  # reply margin where timing is not what is tested (the simulator shares the CPUs)
 
 
 def test_ping_every_servo(bus):
@@ -53,7 +54,7 @@ def test_sync_write_then_sync_read_all_four(bus, sim):
 
 def test_negative_goal_is_sign_magnitude_on_the_wire(manual_sim):
     manual_sim.write_register(1, "max_angle_limit", 0)  # multi-turn: negative goals allowed
-    with STSBus(manual_sim.port) as bus:
+    with STSBus(manual_sim.port, timeout_s=T) as bus:
         bus.write_goal_positions({1: -300})
         bus.ping(1)
         assert manual_sim.memory(1)[42:44] == bytes([0x2C, 0x81])
@@ -74,18 +75,18 @@ def test_goal_then_present_position_converges(bus, sim):
     assert all(f.goal == goals[i] and f.voltage_v == 6.0 for i, f in fb.items())
 
 
-def test_read_feedback_decodes_one_sync_read(bus, sim):
+def test_read_feedback_decodes_one_sync_read(manual_sim):
+    sim = manual_sim
     sim.set_present_position(2, 1234)
-    sim.write_register(2, "torque_limit", 1000)
-    bus.set_torque_enable([2], True)
-    bus.write_goal_positions({2: 1234})
-    sim.set_external_load(2, 40.0)  # 0.2 N m on a 5 mm spool
-    bus.ping(1)
-    frames_before = sim.stats.frames
-    fb = bus.read_feedback(IDS)
+    with STSBus(sim.port, timeout_s=T) as bus:
+        bus.write_goal_positions({2: 1234})  # also switches torque on
+        sim.set_external_load(2, 40.0)  # 0.2 N m on a 5 mm spool
+        bus.ping(1)
+        frames_before = sim.stats.frames
+        fb = bus.read_feedback(IDS)
     assert sim.stats.frames == frames_before + 1
     assert isinstance(fb[2], ServoFeedback)
-    assert fb[2].position == 1234
+    assert fb[2].position == 1234 and fb[2].goal == 1234 and not fb[2].moving
     assert fb[2].load == round(1000 * 0.2 / 0.44)
     assert fb[2].current_a == pytest.approx(0.2 / 0.3, abs=0.01)
     assert fb[1].load == 0 and fb[1].temperature == 30
@@ -114,7 +115,7 @@ def test_missing_id_with_retries_takes_bounded_time(sim):
 
 
 def test_sync_read_with_missing_id_keeps_partial(sim):
-    with STSBus(sim.port, timeout_s=0.01, retries=1) as bus:
+    with STSBus(sim.port, timeout_s=T, retries=1) as bus:
         with pytest.raises(STSTimeout) as info:
             bus.sync_read(56, 2, (1, 9, 2))
     assert info.value.servo_ids == (9,)
@@ -134,7 +135,7 @@ def test_retry_recovers_from_corrupt_checksum(bus, sim):
 
 def test_corrupt_checksum_exhausts_retries(sim):
     sim.inject(Fault.CORRUPT_CHECKSUM, servo_id=1, count=None)
-    with STSBus(sim.port, retries=2) as bus:
+    with STSBus(sim.port, timeout_s=T, retries=2) as bus:
         with pytest.raises(STSError) as info:
             bus.read(1, 56, 2)
         assert bus.stats.checksum_errors == 3
@@ -142,12 +143,12 @@ def test_corrupt_checksum_exhausts_retries(sim):
 
 
 def test_retry_recovers_from_delayed_reply(bus, sim):
-    sim.inject(Fault.DELAY, servo_id=1, count=1, delay_s=0.03)
+    sim.inject(Fault.DELAY, servo_id=1, count=1, delay_s=0.3)
     t0 = time.monotonic()
     assert bus.read(1, 5, 1) == b"\x01"
-    assert time.monotonic() - t0 < 0.03  # served by the retry, not by the late reply
+    assert time.monotonic() - t0 < 0.3  # served by the retry, not by the late reply
     assert bus.stats.timeouts >= 1 and bus.stats.retries >= 1
-    time.sleep(0.04)  # the late reply lands, and is flushed by the next transaction
+    time.sleep(0.3)  # the late reply lands, and is flushed by the next transaction
     assert bus.read(1, 42, 2) == sim.memory(1)[42:44]
 
 
@@ -169,12 +170,12 @@ def test_servo_error_bits_raise_typed_error_with_data(bus, sim):
 
 
 def test_truncated_frame_fails_then_retry_recovers(sim):
-    with STSBus(sim.port, timeout_s=0.01, retries=0) as bus:
+    with STSBus(sim.port, timeout_s=T, retries=0) as bus:
         sim.inject(Fault.TRUNCATE, servo_id=1, count=1)
         with pytest.raises((STSTimeout, STSProtocolError)):
             bus.read(1, 56, 15)
         assert len(bus.read(1, 56, 15)) == 15
-    with STSBus(sim.port, timeout_s=0.01, retries=1) as bus:
+    with STSBus(sim.port, timeout_s=T, retries=1) as bus:
         sim.inject(Fault.TRUNCATE, servo_id=4, count=1)
         assert set(bus.read_feedback(IDS)) == set(IDS)
         assert bus.stats.retries == 1
@@ -188,9 +189,11 @@ def test_leading_garbage_is_skipped_without_retry(bus, sim):
 
 def test_no_reply_from_one_servo_asks_only_it_again(bus, sim):
     sim.inject(Fault.NO_REPLY, servo_id=4, count=1)
-    frames = sim.stats.frames
     assert set(bus.read_feedback(IDS)) == set(IDS)
-    assert sim.stats.frames == frames + 2
+    first, again = list(sim.requests)[-2:]
+    assert first.code == again.code == 0x82  # SYNC_READ
+    assert first.params == bytes([56, 15, 1, 2, 3, 4])
+    assert again.params == bytes([56, 15, 4])
     assert bus.stats.retries == 1
 
 
@@ -206,7 +209,7 @@ def test_eeprom_lock_volatile_and_persisted(bus, sim):
 
 
 def test_eeprom_lock_drop_mode_ignores_locked_writes():
-    with SimulatedServoBus(eeprom_lock="drop") as sim, STSBus(sim.port) as bus:
+    with SimulatedServoBus(eeprom_lock="drop") as sim, STSBus(sim.port, timeout_s=T) as bus:
         bus.write_register(1, "max_angle_limit", 3000)
         assert bus.read_register(1, "max_angle_limit") == 4095
         bus.write_eeprom(1, "max_angle_limit", 3000)
@@ -247,18 +250,18 @@ def test_response_level_zero_needs_unacked_writes(sim):
     with STSBus(sim.port, timeout_s=0.005, retries=0) as bus:
         with pytest.raises(STSTimeout):
             bus.write_register(1, "acceleration", 9)
-    with STSBus(sim.port, ack_writes=False) as bus:
+    with STSBus(sim.port, timeout_s=T, ack_writes=False) as bus:
         bus.write_register(1, "acceleration", 10)
         assert bus.read_register(1, "acceleration") == 10
 
 
 def test_echoing_adapter_needs_strip_echo():
     with SimulatedServoBus(echo=True) as sim:
-        with STSBus(sim.port, strip_echo=True) as bus:
+        with STSBus(sim.port, timeout_s=T, strip_echo=True) as bus:
             assert bus.ping(1) == 777
             assert set(bus.read_feedback(IDS)) == set(IDS)
             bus.write_goal_positions({1: 2000})
-        with STSBus(sim.port, retries=0) as bus, pytest.raises(STSError):
+        with STSBus(sim.port, timeout_s=T, retries=0) as bus, pytest.raises(STSError):
             bus.ping(1)  # the echoed PING parses as a reply with error bit 0x01
         assert sim.error is None
 
@@ -271,7 +274,7 @@ def test_broadcast_operations_refused_where_a_reply_is_needed(bus):
 
 
 def test_config_is_frozen_and_opens(sim):
-    cfg = STSBusConfig(port=sim.port, retries=1)
+    cfg = STSBusConfig(port=sim.port, timeout_s=T, retries=1)
     with pytest.raises(AttributeError):
         cfg.retries = 3  # type: ignore[misc]
     with cfg.open() as bus:

@@ -1,0 +1,106 @@
+"""Byte-level receive path of the STS bus: send with echo stripping, timed reads, header hunt."""
+
+from __future__ import annotations
+
+import time
+
+import serial
+
+from . import sts_codec as codec
+from .errors import STSChecksumError, STSProtocolError, STSTimeout
+from .sts_codec import HEADER, Packet
+from .sts_types import BusStats
+
+_BITS_PER_BYTE = 10  # 8N1
+_MAX_JUNK = 512  # bytes skipped while hunting a header before giving up
+
+
+class StatusLink:
+    """The serial port of one bus, plus the bytes read ahead within the current transaction.
+
+    Every read has an absolute deadline (``time.monotonic()``); pyserial's timeout is set to
+    what remains of it before each blocking read, so no call overruns its deadline by more than
+    the scheduler's wake-up latency.
+    """
+
+    def __init__(
+        self,
+        ser: serial.SerialBase,
+        baudrate: int,
+        timeout_s: float,
+        strip_echo: bool,
+        stats: BusStats,
+    ) -> None:
+        self.ser = ser
+        self.baudrate = baudrate
+        self.timeout_s = timeout_s
+        self.strip_echo = strip_echo
+        self.stats = stats
+        self._rx = bytearray()
+
+    def wire_s(self, n_bytes: int) -> float:
+        return n_bytes * _BITS_PER_BYTE / self.baudrate
+
+    def send(self, frame: bytes) -> float:
+        """Flush stale input, send, strip the echo; returns the time the request went out."""
+        self.ser.reset_input_buffer()
+        self._rx.clear()
+        self.ser.write(frame)
+        start = time.monotonic()
+        if self.strip_echo:
+            deadline = start + 2 * self.wire_s(len(frame)) + self.timeout_s
+            echo = self.take(len(frame), deadline, "echo of the request")
+            if echo != frame:
+                self.stats.protocol_errors += 1
+                raise STSProtocolError(f"echo mismatch: sent {frame.hex(' ')}, got {echo.hex(' ')}")
+        return start
+
+    def take(self, n: int, deadline: float, what: str) -> bytes:
+        """Exactly ``n`` bytes from the local buffer and the port, before ``deadline``."""
+        buf = self._rx
+        while len(buf) < n:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.stats.timeouts += 1
+                raise STSTimeout(f"timed out waiting for {what} ({len(buf)}/{n} bytes)")
+            self.ser.timeout = remaining
+            chunk = self.ser.read(max(n - len(buf), self.ser.in_waiting))
+            buf += chunk
+        out = bytes(buf[:n])
+        del buf[:n]
+        return out
+
+    def peek(self, n: int, deadline: float) -> bytearray:
+        buf = self._rx
+        while len(buf) < n:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.stats.timeouts += 1
+                raise STSTimeout(f"timed out waiting for a status frame ({len(buf)} bytes)")
+            self.ser.timeout = remaining
+            buf += self.ser.read(max(n - len(buf), self.ser.in_waiting))
+        return buf
+
+    def read_status(self, deadline: float) -> Packet:
+        """Next valid-looking status frame: hunt the header, check LEN and checksum."""
+        skipped = 0
+        while True:
+            buf = self.peek(5, deadline)
+            at = buf.find(HEADER)
+            if at != 0:
+                drop = at if at > 0 else (len(buf) - 1 if buf[-1] == 0xFF else len(buf))
+                del buf[:drop]
+                skipped += drop
+            elif codec.plausible_header(buf, status=True):
+                frame = self.take(buf[3] + 4, deadline, "the rest of a status frame")
+                try:
+                    return codec.parse_frame(frame)
+                except STSChecksumError:
+                    self.stats.checksum_errors += 1
+                    raise
+            else:
+                del buf[:1]
+                skipped += 1
+            if skipped > _MAX_JUNK:
+                self.stats.protocol_errors += 1
+                raise STSProtocolError(f"no status header in {skipped} bytes")
