@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from .registers import EEPROM_END, MEMORY_SIZE, REG, REGISTERS, default_memory
-from .sts_codec import ServoErrorBit
+from .sts_codec import Instruction, ServoErrorBit
 
 _READ_ONLY = frozenset(a for r in REGISTERS if r.access == "R" for a in range(r.address, r.end))
 _A = {r.name: r.address for r in REGISTERS}
@@ -185,6 +185,54 @@ class SimServo:
         self.put("present_voltage", volts)
         self.put("present_temperature", temp)
         self.power_on()
+
+    # --- instructions ------------------------------------------------------------------
+
+    def execute(self, ins: int, prm: bytes, now: float) -> bytes | None:
+        """Run one instruction on one servo; the reply data, or None for no reply."""
+        if ins == Instruction.PING:
+            return b""
+        if ins == Instruction.READ:
+            return self.read(prm[0], prm[1]) if len(prm) == 2 else None
+        if ins == Instruction.WRITE and len(prm) >= 2:
+            self.write(prm[0], prm[1:])
+            return b""
+        if ins == Instruction.REG_WRITE and len(prm) >= 2:
+            self.pending = (prm[0], bytes(prm[1:]))
+            self.put("registered", 1)
+            return b""
+        if ins == Instruction.ACTION:
+            if self.pending is not None:
+                addr, data = self.pending
+                self.pending = None
+                self.put("registered", 0)
+                self.write(addr, data)
+            return b""
+        if ins == Instruction.RECOVERY:
+            self.factory_reset()
+            return b""
+        if ins == Instruction.RESTART:
+            self.power_cycle()
+            self.silent_until = now + self.model.restart_s
+            return None
+        if ins == Instruction.RESET:
+            if self.multi_turn:
+                self.pos = math.fmod(self.pos, 4096.0)
+            return b""
+        if ins == Instruction.CALIBRATE:
+            target = int.from_bytes(prm[:2], "little") if len(prm) >= 2 else 2048
+            self.recentre(target)
+            return b""
+        return None  # unknown instruction: ignored
+
+    def answers(self, ins: int, broadcast: bool) -> bool:
+        """Whether this instruction gets a status frame (PING always; broadcasts never;
+        response level 0 answers READ only)."""
+        if ins == Instruction.PING:
+            return True
+        if broadcast:
+            return False
+        return ins == Instruction.READ or self.get("response_level") != 0
 
     # --- physics ---------------------------------------------------------------------------
 

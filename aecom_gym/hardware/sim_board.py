@@ -31,6 +31,7 @@ from ._pty import PtyServer
 from .board_protocol import BoardStatus, BoardVersion, MsgType, NackCode
 
 _GARBAGE = b"\xa5\x00\x13\x5a\xff"
+_FRAME_TIMEOUT_S = 0.005
 
 
 class BoardFault(enum.Enum):
@@ -104,8 +105,9 @@ class SimulatedSensorBoard(PtyServer):
         self._stream_seq = 0
         self._next_stream = math.inf
         self._rx_error = False
-        self._faults: list[list] = []  # [kind, remaining or None]
+        self._faults: list[list] = []  # [BoardFault, remaining count or None]
         self._parser = bp.FrameParser()
+        self._last_rx = 0.0
         self._t0 = time.monotonic()
         self._clock = 0.0
 
@@ -204,6 +206,7 @@ class SimulatedSensorBoard(PtyServer):
 
     def _on_bytes(self, data: bytes, now: float) -> None:
         with self._lock:
+            self._last_rx = now
             self._parser.feed(data)
             while (frame := self._parser.next()) is not None:
                 self.requests += 1
@@ -257,8 +260,14 @@ class SimulatedSensorBoard(PtyServer):
 
     def _on_tick(self, now: float) -> float | None:
         with self._lock:
+            wake = None
+            if self._parser.buffered:  # inter-byte timeout: forget a partial frame
+                if now - self._last_rx >= _FRAME_TIMEOUT_S:
+                    self._parser.clear()
+                else:
+                    wake = self._last_rx + _FRAME_TIMEOUT_S
             if not self._stream_hz:
-                return None
+                return wake
             if now >= self._next_stream:
                 self._stream_seq = (self._stream_seq + 1) & 0xFF
                 self._reply(MsgType.SAMPLE, self._stream_seq, self._sample_payload(), now)
@@ -266,7 +275,7 @@ class SimulatedSensorBoard(PtyServer):
                 self._next_stream += period
                 if self._next_stream < now:  # fell behind: do not burst
                     self._next_stream = now + period
-            return self._next_stream
+            return self._next_stream if wake is None else min(wake, self._next_stream)
 
     def _reply(self, msg: MsgType, seq: int, payload: bytes, now: float) -> None:
         if self.silent:

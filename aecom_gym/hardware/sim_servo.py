@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import collections
 import enum
-import math
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -336,57 +335,13 @@ class SimulatedServoBus(PtyServer):
                     by_id[prm[k]].write(addr, prm[k + 1 : k + 1 + n])
         else:
             for servo in targets:
-                data = self._execute(servo, ins, prm, now)
-                if data is not None and self._answers(servo, ins, broadcast):
+                data = servo.execute(ins, prm, now)
+                if data is not None and servo.answers(ins, broadcast):
                     replies.append((servo, data))
             if broadcast and ins == Instruction.PING and len(replies) > 1:
                 self._send_collision(replies, now)
                 return
         self._send_replies(replies, now, request_len)
-
-    def _execute(self, s: SimServo, ins: int, prm: bytes, now: float) -> bytes | None:
-        """Run one instruction on one servo; the reply data, or None for no reply."""
-        if ins == Instruction.PING:
-            return b""
-        if ins == Instruction.READ:
-            return s.read(prm[0], prm[1]) if len(prm) == 2 else None
-        if ins == Instruction.WRITE and len(prm) >= 2:
-            s.write(prm[0], prm[1:])
-            return b""
-        if ins == Instruction.REG_WRITE and len(prm) >= 2:
-            s.pending = (prm[0], bytes(prm[1:]))
-            s.put("registered", 1)
-            return b""
-        if ins == Instruction.ACTION:
-            if s.pending is not None:
-                addr, data = s.pending
-                s.pending = None
-                s.put("registered", 0)
-                s.write(addr, data)
-            return b""
-        if ins == Instruction.RECOVERY:
-            s.factory_reset()
-            return b""
-        if ins == Instruction.RESTART:
-            s.power_cycle()
-            s.silent_until = now + self.model.restart_s
-            return None
-        if ins == Instruction.RESET:
-            if s.multi_turn:
-                s.pos = math.fmod(s.pos, 4096.0)
-            return b""
-        if ins == Instruction.CALIBRATE:
-            target = int.from_bytes(prm[:2], "little") if len(prm) >= 2 else 2048
-            s.recentre(target)
-            return b""
-        return None  # unknown instruction: ignored
-
-    def _answers(self, s: SimServo, ins: int, broadcast: bool) -> bool:
-        if ins == Instruction.PING:
-            return True
-        if broadcast:
-            return False
-        return ins == Instruction.READ or s.get("response_level") != 0
 
     def _listening(self, s: SimServo, now: float) -> bool:
         rate = BAUD_CODES.get(s.mem[REG["baud_rate"].address])

@@ -55,13 +55,30 @@ def test_documented_worked_frames():
     assert pwm == bytes.fromhex("A5 5A 01 03 2A 06 00 DC 05 FF FF 00 00 E6 7D")
     ack = bp.encode_frame(MsgType.ACK, 0x2A, bytes([MsgType.SET_PWM]))
     assert ack == bytes.fromhex("A5 5A 01 80 2A 01 00 03 D6 31")
+    version = bp.BoardVersion(1, (1, 0, 0), 1000, 0xAEC00001).pack()
+    assert bp.encode_frame(MsgType.VERSION, 1, version) == bytes.fromhex(
+        "A5 5A 01 81 01 0A 00 01 01 00 00 E8 03 01 00 C0 AE 0B 4C"
+    )
+    stream = bp.encode_frame(MsgType.SET_STREAM, 3, (200).to_bytes(2, "little"))
+    assert stream == bytes.fromhex("A5 5A 01 04 03 02 00 C8 00 49 D3")
+    assert bp.encode_frame(MsgType.ACK, 3, bytes([MsgType.SET_STREAM])) == bytes.fromhex(
+        "A5 5A 01 80 03 01 00 04 08 85"
+    )
+    nack = bp.encode_frame(MsgType.NACK, 0x2B, bytes([MsgType.SET_PWM, bp.NackCode.OUT_OF_RANGE]))
+    assert nack == bytes.fromhex("A5 5A 01 E0 2B 02 00 03 03 84 AE")
     sample = bp.pack_sample(
         1_234_000, [1, 0, 0, 0], [0, 0, 0.5], [0, 0, 9.81], [20, 0, -40], [1.5, 2, 0.25, 3], 0
     )
     frame = bp.encode_frame(MsgType.SAMPLE, 7, sample)
     assert len(frame) == 87
-    assert frame[:11] == bytes.fromhex("A5 5A 01 82 07 4E 00 50 D4 12 00")
-    assert frame[-2:] == bytes.fromhex("59 23")
+    assert frame == bytes.fromhex(
+        "A5 5A 01 82 07 4E 00 50 D4 12 00 00 00 00 00 00"
+        "00 80 3F 00 00 00 00 00 00 00 00 00 00 00 00 00"
+        "00 00 00 00 00 00 00 00 00 00 3F 00 00 00 00 00"
+        "00 00 00 C3 F5 1C 41 00 00 A0 41 00 00 00 00 00"
+        "00 20 C2 00 00 C0 3F 00 00 00 40 00 00 80 3E 00"
+        "00 40 40 00 00 59 23"
+    )
 
 
 def test_sample_round_trip_and_layout():
@@ -171,6 +188,19 @@ def test_board_side_errors_seen_with_raw_bytes(board_sim):
         sample = parser.next()
     assert sample is not None and sample.seq == 7
     assert bp.BoardSample.unpack(sample.payload).flags & BoardStatus.RX_ERROR  # ... and flagged
+
+
+def test_board_forgets_a_partial_frame(board_sim):
+    frame = bp.encode_frame(MsgType.SET_PWM, 9, bp.pack_pwm(1500, 1500, 1500))
+    with serial.Serial(board_sim.port, 1_000_000, timeout=0.05) as raw:
+        raw.write(frame[:9])
+        time.sleep(0.02)  # longer than the 5 ms inter-byte timeout
+        raw.write(frame[9:])
+        assert raw.read(16) == b""
+        raw.write(frame[:9])
+        raw.write(frame[9:])
+        assert raw.read(10) == bp.encode_frame(MsgType.ACK, 9, bytes([MsgType.SET_PWM]))
+    assert board_sim.pwm_us["gripper"] == 1500
 
 
 def test_corrupt_crc_detected_then_retried(board, board_sim):
