@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-serial = pytest.importorskip("serial")
+# No importorskip here: a skip raised while importing a conftest is an error, not a skip.
+# Every test module starts with pytest.importorskip("serial"); fixtures import lazily.
 
 MARGIN_S = 0.05
 """Reply margin for tests that do not measure timing: generous, because the simulators share
@@ -43,6 +44,7 @@ def bus(sim):
 @pytest.fixture
 def raw(sim):
     """A plain pyserial port on the simulated bus (not our driver)."""
+    serial = pytest.importorskip("serial")
     with serial.Serial(sim.port, 1_000_000, timeout=0.05) as port:
         yield port
 
