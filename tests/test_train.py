@@ -1,0 +1,109 @@
+"""train.py: short real training runs, resume, interrupt safety, bad options, reproducibility."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import train
+from aecom_gym.policy import LearnedPolicy
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = ["--env", "AeCoM/hover-bend-v0", "--n-envs", "2", "--eval-freq", "1000",
+        "--eval-episodes", "1", "--compare-episodes", "0", "--no-progress"]
+
+
+def read_config(run: Path) -> dict:
+    return json.loads((run / "config.json").read_text())
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_short_run_writes_loadable_model_and_resumes(tmp_path, algo):
+    steps = 1024 if algo == "ppo" else 1200
+    extra = [] if algo == "ppo" else ["--hyperparams", "learning_starts=200"]
+    assert train.main([*FAST, "--algo", algo, "--timesteps", str(steps), "--out", str(tmp_path),
+                       *extra]) == 0
+    (run,) = tmp_path.iterdir()
+    cfg = read_config(run)
+    assert cfg["status"] == "finished" and cfg["num_timesteps"] >= steps
+    for name in ("model.zip", "vecnormalize.pkl", "eval.csv", "eval.png"):
+        assert (run / name).is_file(), name
+    assert any((run / "tb").iterdir())
+    policy = LearnedPolicy(run)
+    obs = np.zeros(policy.observation_size, np.float32)
+    action, _ = policy.predict(obs)
+    assert action.shape == (4,) and np.all(np.abs(action) <= 1)
+    assert train.main(["--resume", str(run), "--timesteps", str(2 * steps),
+                       "--compare-episodes", "0", "--no-progress"]) == 0
+    cfg = read_config(run)
+    assert cfg["num_timesteps"] >= 2 * steps
+    assert len(cfg["commands"]) == 2 and len(cfg["throughput"]) == 2
+
+
+def test_same_seed_same_learning_curve(tmp_path):
+    args = [*FAST, "--timesteps", "2048", "--seed", "3"]
+    assert train.main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert train.main([*args, "--out", str(tmp_path / "b")]) == 0
+    curves = []
+    for side in "ab":
+        (run,) = (tmp_path / side).iterdir()
+        rows = (run / "eval.csv").read_text().splitlines()[1:]
+        curves.append([row.split(",")[1] for row in rows])  # mean_return column
+    assert len(curves[0]) == 2 and curves[0] == curves[1]
+
+
+def test_ctrl_c_saves_model_and_resume_continues(tmp_path):
+    cmd = [sys.executable, "train.py", *FAST, "--timesteps", "200000", "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    eval_csv = None
+    while time.time() < deadline:  # wait until training is under way (first evaluation)
+        runs = list(tmp_path.iterdir())
+        if runs and (runs[0] / "eval.csv").is_file():
+            eval_csv = runs[0] / "eval.csv"
+            break
+        time.sleep(0.5)
+    assert eval_csv is not None, proc.communicate(timeout=5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err.decode()[-2000:]
+    run = eval_csv.parent
+    cfg = read_config(run)
+    assert cfg["status"] == "interrupted"
+    assert 0 < cfg["num_timesteps"] < 200000
+    LearnedPolicy(run)  # loadable
+    stopped_at = cfg["num_timesteps"]
+    assert train.main(["--resume", str(run), "--timesteps", str(stopped_at + 512),
+                       "--compare-episodes", "0", "--no-progress"]) == 0
+    assert read_config(run)["num_timesteps"] >= stopped_at + 512
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--env", "AeCoM/nope-v0"], "unknown env 'AeCoM/nope-v0'; allowed: AeCoM/hover-bend-v0"),
+    (["--env", "AeCoM/hover-bend-v0", "--algo", "dqn"], "unknown algo 'dqn'; allowed: ppo"),
+    (["--env", "AeCoM/hover-bend-v0", "--env-kwargs", "action_mode"], "malformed KEY=VALUE"),
+    (["--env", "AeCoM/hover-bend-v0", "--timesteps", "-5"], "--timesteps must be positive"),
+    ([], "--env is required"),
+])
+def test_bad_options_one_line_error(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        train.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+
+
+def test_resume_of_non_run_folder_is_an_error(tmp_path, capsys):
+    assert train.main(["--resume", str(tmp_path)]) == 2
+    assert "not a train.py run folder" in capsys.readouterr().err
+
+
+def test_env_kwargs_parse_literals():
+    assert train.parse_env_kwargs(["action_mode=rotors", "tip_mass=(0, 0.02)",
+                                   "sensor_noise=False"]) == {
+        "action_mode": "rotors", "tip_mass": (0, 0.02), "sensor_noise": False}
