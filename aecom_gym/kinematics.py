@@ -29,6 +29,8 @@ negative lengths, non-positive radius.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -579,3 +581,46 @@ def imu_pcc_tip_pose(
     R_Sb_tip = np.swapaxes(T_W_Sb[..., :3, :3], -1, -2) @ R_W_tip
     T = T_W_Sb @ _pcc_transform(*_from_rotation(R_Sb_tip), L)
     return T[..., :3, 3], T[..., :3, :3]
+
+
+# --- scalar fast paths ----------------------------------------------------------------------------
+# The env evaluates both estimators once per control step on single values, where numpy's
+# per-call overhead dominates. These are the same equations on Python floats, without input
+# validation (the env's inputs are finite by construction); tests/test_kinematics.py checks them
+# against the vectorised functions above.
+
+
+def _plane_angle_scalar(y: float, x: float, alpha: float) -> float:
+    if alpha < _BETA_EPS:
+        return 0.0
+    beta = math.atan2(y, x)
+    return math.pi if beta == -math.pi else beta
+
+
+def pcc_from_rotation_scalar(R: NDArray) -> tuple[float, float]:
+    """``pcc_from_rotation`` for one (3, 3) rotation, on floats (no validation)."""
+    r13, r23, r33 = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
+    alpha = math.atan2(math.hypot(r13, r23), r33)
+    return alpha, _plane_angle_scalar(r23, r13, alpha)
+
+
+def pcc_from_tendons_scalar(dl: NDArray, radius: float) -> tuple[float, float]:
+    """``pcc_from_tendons`` for one (4,) displacement vector, on floats (no validation)."""
+    k = 0.5 / radius
+    c = (float(dl[2]) - float(dl[0])) * k
+    s = (float(dl[1]) - float(dl[3])) * k
+    alpha = math.hypot(c, s)
+    return alpha, _plane_angle_scalar(s, c, alpha)
+
+
+def pcc_tip_position_scalar(alpha: float, beta: float, length: float) -> NDArray:
+    """``pcc_tip_position`` for single values, on floats (no validation); shape (3,)."""
+    if abs(alpha) < _TAYLOR_ALPHA:
+        a2 = alpha * alpha
+        f_sin = (a2 * (a2 - 20.0) + 120.0) / 120.0
+        f_vers = alpha * (a2 * (a2 - 30.0) + 360.0) / 720.0
+    else:
+        h = math.sin(0.5 * alpha)
+        f_sin, f_vers = math.sin(alpha) / alpha, 2.0 * h * h / alpha
+    radial = length * f_vers
+    return np.array([radial * math.cos(beta), radial * math.sin(beta), length * f_sin])

@@ -514,3 +514,20 @@ def test_wrong_shape_raises(call, match):
 def test_non_physical_values_raise(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_scalar_fast_paths_equal_vectorised():
+    rng = np.random.default_rng(42)
+    for alpha in [0.0, 1e-9, 5e-3, 1e-2, 0.3, 1.2, 2.5]:
+        for beta in [-np.pi, -2.0, 0.0, 0.7, np.pi]:
+            p = kin.pcc_tip_position_scalar(alpha, beta, 0.2)
+            np.testing.assert_allclose(p, kin.pcc_tip_position(alpha, beta, 0.2), rtol=1e-13,
+                                       atol=1e-16)
+            R = kin.pcc_tip_rotation(alpha, beta)
+            np.testing.assert_allclose(kin.pcc_from_rotation_scalar(R),
+                                       kin.pcc_from_rotation(R), rtol=1e-13, atol=1e-15)
+    for _ in range(200):
+        dl = rng.normal(0, 0.01, 4)
+        np.testing.assert_allclose(kin.pcc_from_tendons_scalar(dl, 0.016),
+                                   kin.pcc_from_tendons(dl, 0.016), rtol=1e-13, atol=1e-15)
+    assert kin.pcc_from_tendons_scalar(np.zeros(4), 0.016) == (0.0, 0.0)

@@ -7,6 +7,7 @@ success and extra observation fields. See ``hover_bend.py`` for the smallest one
 from __future__ import annotations
 
 import inspect
+import math
 import os
 from collections import deque
 from typing import Any
@@ -42,7 +43,8 @@ class AecomEnv(gym.Env):
         control_rate_hz: policy rate (Hz); ``dt = 1 / control_rate_hz``, a whole number of
             physics steps.
         flight_rate_hz: rate of the built-in flight controller and rate loop (Hz), a multiple
-            of the control rate.
+            of the control rate. At the default 50 Hz it holds the UAV as well as at 100 Hz
+            (measured: same RMS hover error with the arm moving randomly) at half the cost.
         sensor_noise: ``True`` (defaults), ``False`` (exact sensors) or a ``SensorNoise``.
         domain_randomization: ``True``, ``False`` or a ``DomainRandomization``.
         tip_mass: payload at the tip (kg) or a ``(low, high)`` range sampled each episode.
@@ -63,7 +65,7 @@ class AecomEnv(gym.Env):
         self,
         action_mode: str = "arm",
         control_rate_hz: float = 50.0,
-        flight_rate_hz: float = 100.0,
+        flight_rate_hz: float = 50.0,
         sensor_noise: bool | SensorNoise = True,
         domain_randomization: bool | DomainRandomization = True,
         tip_mass: float | tuple[float, float] = 0.0,
@@ -87,6 +89,7 @@ class AecomEnv(gym.Env):
         self.noise = resolve(sensor_noise, SensorNoise, NO_SENSOR_NOISE)
         self.randomization = resolve(domain_randomization, DomainRandomization, NO_RANDOMIZATION)
         self.tip_mass_range = _mass_range(tip_mass)
+        self._noise_scale = _noise_scale(self.noise, 1.0 / control_rate_hz)
 
         self.model = self._build_model()
         if tendon_stiffness is not None:
@@ -192,8 +195,9 @@ class AecomEnv(gym.Env):
         self._servo_goal = d.ctrl[ids.servo_actuators].copy()
         self._servo_queue = deque([self._servo_goal.copy()] * (self._servo_delay + 1),
                                   maxlen=self._servo_delay + 1)
-        self._gyro_bias = rng.normal(0.0, 2 * self.noise.imu_gyro_std + 1e-12, 3) * (
-            self.noise.imu_gyro_bias_walk > 0)
+        # the gyro's turn-on bias, then a random walk (zero when the walk is switched off)
+        has_bias = self.noise.imu_gyro_bias_walk > 0
+        self._gyro_bias = rng.normal(0.0, 2 * self.noise.imu_gyro_std, 3) * has_bias
         self.previous_action = np.zeros(self.actions.dim)
         self.previous_action[self.actions.tendon_slice] = self.actions.tendon_action(
             self._servo_goal)
@@ -204,7 +208,8 @@ class AecomEnv(gym.Env):
         self._warnings0 = _warning_total(d)
         self.slack_time = np.zeros(4)
         self.slack_events = np.zeros(4, dtype=np.int64)
-        self._was_slack = np.zeros(4, dtype=bool)
+        self._tension = self.robot.tensions(d)
+        self._was_slack = self._tension < self.robot.params.slack_threshold
         readings = self._read_sensors()
         est = self.observer.estimate(readings)
         obs = self._observation(readings, est)
@@ -219,11 +224,20 @@ class AecomEnv(gym.Env):
         ``ValueError``. If the physics diverges, the step returns the last good observation,
         reward 0, ``terminated=True`` and ``info["diverged"] = True``.
         """
+        a = self.begin_step(action)
+        for _ in range(self.flight_ticks):
+            self.control_tick(a)
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        return self.end_step(a)
+
+    # The step in three parts, so that the native vector env can run the physics of many
+    # worlds on MuJoCo's threads between them (aecom_gym.vector); step() is their sequence.
+    def begin_step(self, action) -> np.ndarray:
+        """Validate the action and apply everything that is set once per control step."""
         a = self.actions.validate(action)
-        m, d, ids = self.model, self.data, self.robot.ids
+        d, ids = self.data, self.robot.ids
         self._task_update()
         self._servo_queue.append(self.actions.spool_goals(a))
-        target = self._servo_queue[0]
         if self.has_gripper:
             d.ctrl[ids.gripper_actuator] = self.actions.gripper_opening(a)
         offset_rate = np.zeros(3)
@@ -235,27 +249,34 @@ class AecomEnv(gym.Env):
                            max_step)
             self.setpoint_offset = self.setpoint_offset + step
             offset_rate = step / self.dt
-        reference_velocity = self.setpoint_velocity + offset_rate
+        self._reference_velocity = self.setpoint_velocity + offset_rate
+        return a
+
+    def control_tick(self, a: np.ndarray) -> None:
+        """Servo goals (rate-limited) and rotor thrusts for the next ``substeps`` physics steps."""
+        d, ids = self.data, self.robot.ids
         tick = self.substeps * self.timestep
         servo_step = self.robot.params.servo_max_speed * self.robot.params.spool_radius * tick
-        for _ in range(self.flight_ticks):
-            self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
-            d.ctrl[ids.servo_actuators] = self._servo_goal
-            d.ctrl[ids.rotor_actuators] = self._rotor_command(a, tick, reference_velocity)
-            mujoco.mj_step(m, d, nstep=self.substeps)
+        target = self._servo_queue[0]
+        self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
+        d.ctrl[ids.servo_actuators] = self._servo_goal
+        d.ctrl[ids.rotor_actuators] = self._rotor_command(a, tick, self._reference_velocity)
+
+    def end_step(self, a: np.ndarray):
+        """After the physics: sensors, observation, reward, episode end, info."""
         self.time_in_episode += self.dt
         self._action_change = a - self.previous_action
         self.previous_action = a
-
         if self._diverged():
             info = self._info(None, {}, diverged=True)
             return self._last_obs.copy(), 0.0, True, False, info
 
+        self._tension = self.robot.tensions(self.data)
+        self._track_slack()
         readings = self._read_sensors()
         est = self.observer.estimate(readings)
         obs = self._observation(readings, est)
         self._last_obs = obs
-        self._track_slack()
         terms = self._reward_terms(est)
         reward = float(sum(terms.values()))
         terminated = self._crashed() or self._task_terminated()
@@ -321,25 +342,26 @@ class AecomEnv(gym.Env):
         )
 
     def _read_sensors(self) -> Readings:
-        d, rb, n, rng = self.data, self.robot, self.noise, self.np_random
-        imu_q, imu_w, imu_a = rb.tip_imu(d)
+        d, rb, n = self.data, self.robot, self.noise
+        # one standard-normal draw per step for every noise channel (layout: _noise_scale)
+        z = self.np_random.standard_normal(_NOISE_DIM) * self._noise_scale
         if n.servo_quantisation:
-            steps = rb.servo_steps(d)
-            angles = steps * (2 * np.pi / rb.params.steps_per_rev)
+            angles = rb.servo_steps(d) * (2 * np.pi / rb.params.steps_per_rev)
         else:
             angles = rb.servo_angles(d)
-        self._gyro_bias = self._gyro_bias + rng.normal(0.0, n.imu_gyro_bias_walk * np.sqrt(self.dt), 3)
-        body_q, body_w, _ = rb.body_imu(d)
+        self._gyro_bias = self._gyro_bias + z[25:28]
+        sensors = d.sensordata
+        s = rb.ids.sensor
         return Readings(
-            uav_position=d.qpos[0:3] + rng.normal(0.0, n.uav_position_std, 3),
-            uav_velocity=d.qvel[0:3] + rng.normal(0.0, n.uav_velocity_std, 3),
-            uav_quat=_perturb_quat(body_q, rng, n.imu_attitude_std),
-            uav_rates=body_w + rng.normal(0.0, n.imu_gyro_std, 3),
+            uav_position=d.qpos[0:3] + z[0:3],
+            uav_velocity=d.qvel[0:3] + z[3:6],
+            uav_quat=_rotate_quat(sensors[s["imu_body_quat"]], z[6:9]),
+            uav_rates=sensors[s["imu_body_gyro"]] + z[9:12],
             servo_angles=angles,
-            tensions=np.maximum(rb.tensions(d) + rng.normal(0.0, n.tension_std, 4), 0.0),
-            imu_quat=_perturb_quat(imu_q, rng, n.imu_attitude_std),
-            imu_gyro=imu_w + self._gyro_bias + rng.normal(0.0, n.imu_gyro_std, 3),
-            imu_accel=imu_a + rng.normal(0.0, n.imu_accel_std, 3),
+            tensions=np.maximum(self._tension + z[12:16], 0.0),
+            imu_quat=_rotate_quat(sensors[s["imu_tip_quat"]], z[16:19]),
+            imu_gyro=sensors[s["imu_tip_gyro"]] + self._gyro_bias + z[19:22],
+            imu_accel=sensors[s["imu_tip_accel"]] + z[22:25],
         )
 
     def _observation(self, readings: Readings, est: ArmEstimate) -> np.ndarray:
@@ -349,17 +371,20 @@ class AecomEnv(gym.Env):
 
     def _common_terms(self) -> dict[str, float]:
         """Penalties every task shares, each bounded: slack, action rate, UAV hover error."""
-        slack = self._was_slack
-        pos_err = np.linalg.norm(self.data.qpos[0:3] - self.setpoint - self.setpoint_offset) \
-            if self.robot.ids.root_qpos is not None else 0.0
+        if self.robot.ids.root_qpos is None:
+            pos_err2 = 0.0
+        else:
+            e = self.data.qpos[0:3] - self.setpoint - self.setpoint_offset
+            pos_err2 = float(e @ e)
+        change = self._action_change
         return {
-            "slack": -0.5 * float(np.mean(slack)),
-            "action_rate": -0.05 * float(np.mean(np.square(self._action_change))),
-            "hover": 0.2 * float(np.exp(-((pos_err / 0.1) ** 2))),
+            "slack": -0.5 * float(self._was_slack.sum()) / 4.0,
+            "action_rate": -0.05 * float(change @ change) / change.size,
+            "hover": 0.2 * math.exp(-pos_err2 / 0.01),
         }
 
     def _track_slack(self) -> None:
-        slack = self.robot.slack(self.data)
+        slack = self._tension < self.robot.params.slack_threshold
         self.slack_time += slack * self.dt
         self.slack_events += slack & ~self._was_slack
         self._was_slack = slack
@@ -371,15 +396,15 @@ class AecomEnv(gym.Env):
         return Rb.T @ (pt - pb), Rb.T @ Rt
 
     def _diverged(self) -> bool:
+        # MuJoCo flags NaN/huge qpos, qvel and qacc itself (and then silently resets the
+        # state): any new warning since reset means the physics is no longer trustworthy. The
+        # velocity bound catches blow-ups that are still finite (NaN compares False too).
         d = self.data
-        if _warning_total(d) > self._warnings0:
-            return True
-        return not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-                    and np.max(np.abs(d.qvel)) < 1e3)
+        return _warning_total(d) > self._warnings0 or not np.abs(d.qvel).max() < 1e3
 
     def _crashed(self) -> bool:
         d, ids = self.data, self.robot.ids
-        if np.max(self.robot.tensions(d)) > self.robot.params.structural_load_limit:
+        if np.max(self._tension) > self.robot.params.structural_load_limit:
             return True
         if ids.root_qpos is None:
             return False
@@ -391,8 +416,8 @@ class AecomEnv(gym.Env):
         d, rb = self.data, self.robot
         info: dict[str, Any] = {f"reward_{k}": float(v) for k, v in terms.items()}
         info["diverged"] = diverged
-        info["tension"] = rb.tensions(d) if not diverged else np.zeros(4)
-        info["slack"] = rb.slack(d) if not diverged else np.zeros(4, dtype=bool)
+        info["tension"] = self._tension.copy() if not diverged else np.zeros(4)
+        info["slack"] = self._was_slack.copy() if not diverged else np.zeros(4, dtype=bool)
         info["slack_time"] = self.slack_time.copy()
         info["slack_events"] = self.slack_events.copy()
         info["tip_mass"] = self.tip_mass
@@ -433,15 +458,26 @@ def _warning_total(d: mujoco.MjData) -> int:
     return int(d.warning.number.sum())
 
 
-def _perturb_quat(q: np.ndarray, rng: np.random.Generator, std: float) -> np.ndarray:
-    """q composed with a small random rotation of ``std`` rad per axis (body frame)."""
-    if std <= 0:
-        return q
-    half = 0.5 * rng.normal(0.0, std, 3)
-    dq = np.array([1.0, *half])
+def _rotate_quat(q: np.ndarray, small_angle: np.ndarray) -> np.ndarray:
+    """q composed with the small rotation ``small_angle`` (rad, body frame)."""
+    dq = np.array([1.0, *(0.5 * small_angle)])
     out = np.empty(4)
-    mujoco.mju_mulQuat(out, q, dq / np.linalg.norm(dq))
+    mujoco.mju_mulQuat(out, q, dq / math.sqrt(dq @ dq))
     return out
+
+
+_NOISE_DIM = 28
+
+
+def _noise_scale(n: SensorNoise, dt: float) -> np.ndarray:
+    """Per-channel standard deviations, in the order ``_read_sensors`` uses them."""
+    return np.concatenate([
+        np.full(3, n.uav_position_std), np.full(3, n.uav_velocity_std),
+        np.full(3, n.imu_attitude_std), np.full(3, n.imu_gyro_std),
+        np.full(4, n.tension_std),
+        np.full(3, n.imu_attitude_std), np.full(3, n.imu_gyro_std), np.full(3, n.imu_accel_std),
+        np.full(3, n.imu_gyro_bias_walk * math.sqrt(dt)),
+    ])
 
 
 def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -77,16 +79,22 @@ class HoverBendEnv(AecomEnv):
         return np.concatenate([self.target_features, self.target_features - est.pcc_imu])
 
     def _orientation_error(self) -> float:
-        _, R = self.true_arm_pose()
-        return float(np.arccos(np.clip(R[:, 2] @ self._target_axis, -1.0, 1.0)))
+        """Angle (rad) between the true tip axis and the target's, both in the arm base frame."""
+        d, ids = self.data, self.robot.ids
+        base = d.site_xmat[ids.arm_base_site].reshape(3, 3)
+        tip_axis = d.site_xmat[ids.tip_site].reshape(3, 3)[:, 2]
+        cos = float(tip_axis @ (base @ self._target_axis))
+        return math.acos(min(1.0, max(-1.0, cos)))
 
     def _reward_terms(self, est) -> dict[str, float]:
-        e = self._orientation_error()
-        return {"tracking": float(np.exp(-((e / 0.15) ** 2))), **self._common_terms()}
+        self._error = self._orientation_error()
+        return {"tracking": math.exp(-((self._error / 0.15) ** 2)), **self._common_terms()}
 
     def _task_info(self, est) -> dict:
+        if est is None or self.time_in_episode == 0.0:  # reset: no step has measured it yet
+            self._error = self._orientation_error()
         return {
-            "tip_orientation_error_deg": float(np.rad2deg(self._orientation_error())),
+            "tip_orientation_error_deg": math.degrees(self._error),
             "target_alpha": self.target_alpha,
             "target_beta": self.target_beta,
         }

@@ -25,6 +25,7 @@ tip_position_imu_pcc     3  IMU-PCC tip position in the arm base frame (m)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -101,6 +102,12 @@ def _canonical(q: np.ndarray) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, q)
+    return R.reshape(3, 3)
+
+
 def _mat_to_quat(R: np.ndarray) -> np.ndarray:
     # MuJoCo's C routine: ~1 us, against tens for the vectorised numpy one on a single matrix
     q = np.empty(4)
@@ -125,28 +132,35 @@ class ObservationBuilder:
         self.size = sum(size for _, size, _ in self.fields)
         self.high = np.concatenate([np.full(size, bound) for _, size, bound in self.fields])
         self.high = self.high.astype(np.float32)
+        self._R_U_Sb = np.ascontiguousarray(geometry.T_U_Sb[:3, :3])
+        self._p_U_Sb = geometry.T_U_Sb[:3, 3].copy()
 
     def estimate(self, r: Readings) -> ArmEstimate:
-        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py)."""
+        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py equations).
+
+        Runs every control step on single values, so it uses MuJoCo's C quaternion routine and
+        the scalar fast paths of ``kinematics`` (tested equal to the vectorised functions).
+        """
         g = self.geometry
-        T_W_U = kin.homogeneous(kin.quat_to_mat(r.uav_quat), r.uav_position)
-        T_W_Sb = T_W_U @ g.T_U_Sb
-        R_W_imu = kin.quat_to_mat(r.imu_quat)
-        R_Sb_tip = T_W_Sb[:3, :3].T @ R_W_imu
-        a_imu, b_imu = kin.pcc_from_rotation(R_Sb_tip)
+        R_W_U = _quat_to_mat(r.uav_quat)
+        R_W_Sb = R_W_U @ self._R_U_Sb
+        p_W_Sb = R_W_U @ self._p_U_Sb + r.uav_position
+        R_Sb_tip = R_W_Sb.T @ _quat_to_mat(r.imu_quat)
+        a_imu, b_imu = kin.pcc_from_rotation_scalar(R_Sb_tip)
         # spool take-up shortens the tendon inside the arm: dL = -r_spool * angle
-        dl = -g.spool_radius * r.servo_angles
-        a_ten, b_ten = kin.pcc_from_tendons(dl, g.routing_radius)
-        p_imu = kin.pcc_tip_position(a_imu, b_imu, g.arm_length)
-        p_ten = kin.pcc_tip_position(a_ten, b_ten, g.arm_length)
-        R, t = T_W_Sb[:3, :3], T_W_Sb[:3, 3]
+        a_ten, b_ten = kin.pcc_from_tendons_scalar(-g.spool_radius * r.servo_angles,
+                                                   g.routing_radius)
+        p_imu = kin.pcc_tip_position_scalar(a_imu, b_imu, g.arm_length)
+        p_ten = kin.pcc_tip_position_scalar(a_ten, b_ten, g.arm_length)
+        T_W_Sb = np.eye(4)
+        T_W_Sb[:3, :3], T_W_Sb[:3, 3] = R_W_Sb, p_W_Sb
         return ArmEstimate(
-            pcc_tendon=kin.pcc_features(a_ten, b_ten),
-            pcc_imu=kin.pcc_features(a_imu, b_imu),
+            pcc_tendon=np.array([a_ten * math.cos(b_ten), a_ten * math.sin(b_ten)]),
+            pcc_imu=np.array([a_imu * math.cos(b_imu), a_imu * math.sin(b_imu)]),
             R_Sb_tip=R_Sb_tip,
             tip_base_imu_pcc=p_imu,
-            tip_world_imu_pcc=R @ p_imu + t,
-            tip_world_tendon_pcc=R @ p_ten + t,
+            tip_world_imu_pcc=R_W_Sb @ p_imu + p_W_Sb,
+            tip_world_tendon_pcc=R_W_Sb @ p_ten + p_W_Sb,
             T_W_Sb=T_W_Sb,
         )
 
