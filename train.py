@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import yaml
 
@@ -70,6 +71,8 @@ def parse_args(argv):
     p.add_argument("--compare-episodes", type=int, default=10,
                    help="episodes per policy in the final comparison (0 skips it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--vec", choices=("native", "dummy"), default="native",
+                   help="training envs: the native threaded vector env or SB3's DummyVecEnv")
     args = p.parse_args(argv)
     if args.resume is None:
         if args.env is None:
@@ -90,10 +93,19 @@ def parse_args(argv):
     return args
 
 
-def make_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict):
-    from stable_baselines3.common.env_util import make_vec_env
+def make_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict, native: bool = True):
+    """Training envs: the native vector env (physics on MuJoCo threads, bit-identical to single
+    envs) behind SB3's VecEnv interface, or SB3's DummyVecEnv of single envs."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
+    if native:
+        from aecom_gym.sb3 import SB3VecEnv
+
+        venv = SB3VecEnv(env_id, num_envs=n_envs, **env_kwargs)
+    else:
+        venv = DummyVecEnv([lambda: gym.make(env_id, **env_kwargs)] * n_envs)
+    venv.seed(seed)
+    return VecMonitor(venv)
 
 
 def build_model(config: dict, venv, run_dir: Path):
@@ -213,8 +225,8 @@ def main(argv=None) -> int:
 
     env_id, seed, n_envs = config["env"], config["seed"], config["n_envs"]
     norm = config["hyperparams"].get("normalize", {})
-    venv = make_venv(env_id, n_envs, seed, config["env_kwargs"])
-    eval_venv = make_venv(env_id, 1, seed + 10_000, config["env_kwargs"])
+    venv = make_venv(env_id, n_envs, seed, config["env_kwargs"], native=args.vec == "native")
+    eval_venv = make_venv(env_id, 1, seed + 10_000, config["env_kwargs"], native=False)
     if args.resume:
         from aecom_gym.policy import _algo_class
 

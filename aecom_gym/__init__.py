@@ -25,4 +25,6 @@ ENV_IDS = {
 
 for _id, (_entry, _steps) in ENV_IDS.items():
     if _id not in gym.registry:
-        gym.register(id=_id, entry_point=_entry, max_episode_steps=_steps)
+        _vector = "aecom_gym.vector:" + _id.split("/")[1].removesuffix("-v0").replace("-", "_")
+        gym.register(id=_id, entry_point=_entry, vector_entry_point=_vector,
+                     max_episode_steps=_steps)

@@ -1,0 +1,81 @@
+"""Stable-Baselines3 adapter for the native vector env (needs the ``train`` extra).
+
+    from aecom_gym.sb3 import SB3VecEnv
+    venv = SB3VecEnv("AeCoM/hover-bend-v0", num_envs=8)
+    PPO("MlpPolicy", venv).learn(100_000)
+
+SB3 resets finished worlds within the step and expects the last observation of the episode in
+``infos[i]["terminal_observation"]`` and truncation in ``infos[i]["TimeLimit.truncated"]``; the
+vector env's ``SAME_STEP`` autoreset gives exactly that.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from aecom_gym.vector import AecomVectorEnv
+
+
+class SB3VecEnv(VecEnv):
+    """An ``AecomVectorEnv`` behind SB3's ``VecEnv`` interface.
+
+    Args:
+        env_id: a registered AeCoM ID.
+        num_envs: number of worlds.
+        **kwargs: passed to ``AecomVectorEnv`` (env arguments, ``nthread``,
+            ``max_episode_steps``).
+    """
+
+    def __init__(self, env_id: str, num_envs: int = 1, **kwargs):
+        self.venv = AecomVectorEnv(env_id, num_envs=num_envs,
+                                   autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+        super().__init__(num_envs, self.venv.single_observation_space,
+                         self.venv.single_action_space)
+        self._actions = None
+
+    def reset(self):
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        obs, _ = self.venv.reset(seed=seeds)
+        self._reset_seeds()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float32)
+
+    def step_wait(self):
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        dones = terminated | truncated
+        infos = []
+        for i in range(self.num_envs):
+            item = {k: v[i] for k, v in info.items()
+                    if not k.startswith("_") and k not in ("final_obs", "final_info")
+                    and info.get(f"_{k}", np.ones(self.num_envs, bool))[i]}
+            if dones[i]:
+                item["terminal_observation"] = info["final_obs"][i]
+                item["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos.append(item)
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv.envs[i], attr_name) for i in self._indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        for i in self._indices(indices):
+            setattr(self.venv.envs[i], attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
+                for i in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else indices
