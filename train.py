@@ -197,7 +197,10 @@ def save_run(model, venv, run_dir: Path, config: dict, status: str) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    import torch
     from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)  # small MLPs: threads only contend with the physics threads
 
     command = shlex.join([sys.executable, *(sys.argv if argv is None else ["train.py", *argv])])
     if args.resume:

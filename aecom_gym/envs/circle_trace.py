@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -32,8 +34,8 @@ class CircleTraceEnv(AecomEnv):
 
     then the previous action.
 
-    **Reward** (terms in ``info``): ``tracking = exp(-(e / 0.02 m)^2)`` with e the true tip
-    distance to the reference; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
+    **Reward** (terms in ``info``): ``tracking = 0.5 exp(-(e / 0.05 m)^2) +
+    0.5 exp(-(e / 0.01 m)^2)`` with e the true tip distance to the reference; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
 
     **Start state / episode end**: as hover-bend; 500 steps (10 s).
 
@@ -112,7 +114,8 @@ class CircleTraceEnv(AecomEnv):
         e = self._tip_error()
         self._sq_err_sum += e * e
         self._n_err += 1
-        return {"tracking": float(np.exp(-((e / 0.02) ** 2))), **self._common_terms()}
+        tracking = 0.5 * math.exp(-((e / 0.05) ** 2)) + 0.5 * math.exp(-((e / 0.01) ** 2))
+        return {"tracking": tracking, **self._common_terms()}
 
     def _task_info(self, est) -> dict:
         rms = np.sqrt(self._sq_err_sum / self._n_err) if self._n_err else self._tip_error()

@@ -31,7 +31,8 @@ class HoverBendEnv(AecomEnv):
     then the previous action. ``env.unwrapped.obs_layout`` maps each field to its slice.
 
     **Reward** (terms in ``info["reward_<name>"]``, reward = their sum, in [-0.55, 1.2]):
-    ``tracking = exp(-(e / 0.15 rad)^2)`` with e the true tip orientation error;
+    ``tracking = 0.5 exp(-(e / 0.5 rad)^2) + 0.5 exp(-(e / 0.1 rad)^2)`` with e the true tip
+    orientation error (a coarse kernel for a gradient from afar, a fine one for precision);
     ``slack = -0.5 x fraction of slack tendons``; ``action_rate = -0.05 mean(da^2)``;
     ``hover = 0.2 exp(-(|p - p_set| / 0.1 m)^2)``.
 
@@ -88,7 +89,9 @@ class HoverBendEnv(AecomEnv):
 
     def _reward_terms(self, est) -> dict[str, float]:
         self._error = self._orientation_error()
-        return {"tracking": math.exp(-((self._error / 0.15) ** 2)), **self._common_terms()}
+        e = self._error  # a coarse and a fine kernel: a gradient from afar, precision near
+        tracking = 0.5 * math.exp(-((e / 0.5) ** 2)) + 0.5 * math.exp(-((e / 0.1) ** 2))
+        return {"tracking": tracking, **self._common_terms()}
 
     def _task_info(self, est) -> dict:
         if est is None or self.time_in_episode == 0.0:  # reset: no step has measured it yet

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -30,8 +32,8 @@ class VaryingTipLoadEnv(AecomEnv):
 
     then the previous action. The payload mass is not observed.
 
-    **Reward**: ``tracking = exp(-(e / 0.02 m)^2)`` with e the true tip distance to the
-    target; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
+    **Reward**: ``tracking = 0.5 exp(-(e / 0.05 m)^2) + 0.5 exp(-(e / 0.01 m)^2)`` with e the
+    true tip distance to the target; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
 
     **Start state / episode end**: as hover-bend; 500 steps (10 s).
 
@@ -75,8 +77,9 @@ class VaryingTipLoadEnv(AecomEnv):
         return float(np.linalg.norm(self.true_arm_pose()[0] - self.target))
 
     def _reward_terms(self, est) -> dict[str, float]:
-        return {"tracking": float(np.exp(-((self._tip_error() / 0.02) ** 2))),
-                **self._common_terms()}
+        e = self._tip_error()
+        tracking = 0.5 * math.exp(-((e / 0.05) ** 2)) + 0.5 * math.exp(-((e / 0.01) ** 2))
+        return {"tracking": tracking, **self._common_terms()}
 
     def _task_info(self, est) -> dict:
         true = self.robot.tip_pose(self.data)[0]

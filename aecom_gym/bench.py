@@ -1,0 +1,216 @@
+"""Speed benchmark: env cost against raw MuJoCo, vector env scaling, PPO throughput.
+
+    python -m aecom_gym.bench            # full table (a few minutes)
+    python -m aecom_gym.bench --quick    # every row, short measurements (CI)
+    python -m aecom_gym.bench --readme README.md   # also write the table into the README
+
+Every figure is measured in this one run, and ratios compare measurements taken side by side
+(interleaved blocks, median of repeats), because the machine is shared and noisy. Nothing here
+asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import aecom_gym
+from aecom_gym.envs.actions import ACTION_MODES
+
+README_BEGIN, README_END = "<!-- bench:begin -->", "<!-- bench:end -->"
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def raw_mj_step(steps: int, repeats: int) -> float:
+    """Seconds per mj_step in hover with noisy controls (MuJoCo testspeed's method)."""
+    from aecom_gym.model import load_model
+
+    model = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    rng = np.random.default_rng(0)
+    ctrl0 = data.ctrl.copy()
+    noise = rng.normal(0.0, 0.01, (steps, model.nu)) * (model.actuator_ctrlrange[:, 1]
+                                                         - model.actuator_ctrlrange[:, 0])
+    mujoco.mj_step(model, data, nstep=500)  # warm up
+
+    def block():
+        for k in range(steps):
+            data.ctrl[:] = ctrl0 + noise[k]
+            mujoco.mj_step(model, data)
+
+    return _median_time(block, repeats) / steps
+
+
+def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
+    """env.step against the mj_step calls of the same substeps, interleaved."""
+    env = gym.make(env_id, action_mode=mode).unwrapped
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0])).astype(np.float32)
+    twin = mujoco.MjData(env.model)
+
+    def env_block():
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+
+    def physics_block():
+        mujoco.mj_copyData(twin, env.model, env.data)
+        for _ in range(steps):
+            mujoco.mj_step(env.model, twin, nstep=env.frame_skip)
+
+    env_t, phys_t = [], []
+    for _ in range(repeats):
+        env_t.append(_median_time(env_block, 1) / steps)
+        phys_t.append(_median_time(physics_block, 1) / steps)
+    step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
+    return {"env": env_id, "mode": mode, "step_us": 1e6 * step_s, "physics_us": 1e6 * phys_s,
+            "ratio": step_s / phys_s, "overhead_us": 1e6 * (step_s - phys_s),
+            "rtf": env.dt / step_s}
+
+
+def construction_and_reset(repeats: int) -> dict:
+    gym.make("AeCoM/hover-bend-v0")  # first make compiles the model once per process
+    make_s = _median_time(lambda: gym.make("AeCoM/hover-bend-v0"), repeats)
+    env = gym.make("AeCoM/hover-bend-v0")
+    env.reset(seed=0)
+    reset_s = _median_time(lambda: env.reset(), repeats * 10)
+    return {"make_ms": 1e3 * make_s, "reset_ms": 1e3 * reset_s}
+
+
+def vector_rate(num_envs: int, steps: int, repeats: int) -> float:
+    """Env steps per second (all worlds together) of the native vector env."""
+    venv = gym.make_vec("AeCoM/hover-bend-v0", num_envs=num_envs,
+                        vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    actions = np.zeros((num_envs, 4), np.float32)
+    venv.step(actions)
+
+    def block():
+        for _ in range(steps):
+            venv.step(actions)
+
+    rate = num_envs * steps / _median_time(block, repeats)
+    venv.close()
+    return rate
+
+
+def ppo_throughput(env_id: str, timesteps: int) -> dict:
+    """PPO env steps/s on one env, and the share of wall time spent inside env.step."""
+    from stable_baselines3 import PPO
+
+    env = _TimedEnv(gym.make(env_id))
+    model = PPO("MlpPolicy", env, n_steps=1024, batch_size=256, n_epochs=10, seed=0,
+                device="cpu", verbose=0)
+    t = time.perf_counter()
+    model.learn(timesteps)
+    wall = time.perf_counter() - t
+    return {"env": env_id, "steps_per_s": model.num_timesteps / wall,
+            "env_share": env.seconds / wall}
+
+
+class _TimedEnv(gym.Wrapper):
+    """Accumulates the wall time spent in ``step``."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.seconds = 0.0
+
+    def step(self, action):
+        t = time.perf_counter()
+        out = self.env.step(action)
+        self.seconds += time.perf_counter() - t
+        return out
+
+
+def run(quick: bool) -> str:
+    steps, repeats = (50, 3) if quick else (300, 7)
+    lines = [f"Measured by `python -m aecom_gym.bench{' --quick' if quick else ''}` "
+             f"on {time.strftime('%Y-%m-%d')}, this machine, one run.", ""]
+
+    raw = raw_mj_step(steps * 10, repeats)
+    lines += ["| raw physics | value |", "|---|---|",
+              f"| mj_step in flight, noisy controls | {1e6 * raw:.1f} us ({1 / raw:,.0f} steps/s) |",
+              ""]
+
+    lines += ["| env ID | action mode | env.step (us) | its physics (us) | ratio | overhead (us) "
+              "| real-time factor |", "|---|---|---|---|---|---|---|"]
+    ids = list(aecom_gym.ENV_IDS)
+    for env_id in ids:
+        for mode in (ACTION_MODES if env_id != "AeCoM/aerial-grasp-v0"
+                     else ("arm+setpoint", "arm")):
+            r = env_vs_physics(env_id, mode, steps, repeats)
+            lines.append(f"| {env_id} | {mode} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
+                         f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |")
+    lines.append("")
+
+    c = construction_and_reset(3 if quick else 10)
+    lines += ["| construction and reset | value |", "|---|---|",
+              f"| gym.make (model compiled once per process) | {c['make_ms']:.1f} ms |",
+              f"| reset | {c['reset_ms']:.2f} ms |", ""]
+
+    rates = {n: vector_rate(n, max(steps // n, 10), repeats) for n in (1, 2, 8)}
+    lines += ["| native vector env (hover-bend) | env steps/s | per world | vs 1 world |",
+              "|---|---|---|---|"]
+    for n, rate in rates.items():
+        lines.append(f"| {n} world{'s' if n > 1 else ''} | {rate:,.0f} | {rate / n:,.0f} | "
+                     f"{rate / rates[1]:.2f}x |")
+    lines.append("")
+
+    ppo_steps = 2048 if quick else 20480
+    ours = ppo_throughput("AeCoM/hover-bend-v0", ppo_steps)
+    try:
+        hopper = ppo_throughput("Hopper-v5", ppo_steps)
+    except Exception as err:  # gymnasium's MuJoCo envs missing: say so in the table
+        hopper = {"env": f"Hopper-v5 (unavailable: {type(err).__name__})",
+                  "steps_per_s": float("nan"), "env_share": float("nan")}
+    lines += ["| PPO, 1 env, same settings | env steps/s | env share of wall time |",
+              "|---|---|---|"]
+    for r in (ours, hopper):
+        lines.append(f"| {r['env']} | {r['steps_per_s']:,.0f} | {100 * r['env_share']:.0f} % |")
+    lines.append(f"| ratio hover-bend / Hopper-v5 | {ours['steps_per_s'] / hopper['steps_per_s']:.2f}"
+                 " | |")
+    return "\n".join(lines)
+
+
+def write_readme(path: Path, table: str) -> None:
+    text = path.read_text()
+    block = f"{README_BEGIN}\n{table}\n{README_END}"
+    if README_BEGIN in text:
+        text = re.sub(f"{re.escape(README_BEGIN)}.*?{re.escape(README_END)}", lambda _: block,
+                      text, flags=re.S)
+    else:
+        text += f"\n{block}\n"
+    path.write_text(text)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="short measurements, every row")
+    p.add_argument("--readme", type=Path, help="write the table into this README")
+    args = p.parse_args(argv)
+    table = run(args.quick)
+    print(table)
+    if args.readme:
+        write_readme(args.readme, table)
+
+
+if __name__ == "__main__":
+    main()
