@@ -14,7 +14,11 @@ body rates              ``uav_body_rates`` (rad/s, body frame)
 ======================  ===========================================================
 
 So the reference is "zero position error": the controller holds whatever set point the task
-publishes. Its rotor thrusts ``T`` (N) become the rotor channels ``a = 2 T / T_max - 1`` (the
+publishes. The observation does not carry the set point's velocity (the built-in controller gets
+it as a feed-forward), so ``RotorSMC`` estimates it: ``d/dt (p - p_set) = v - v_set`` gives
+``v_set = v - d/dt uav_position_error``, low-passed (``reference_rate_cutoff_hz``). Measured on
+circle-trace (set point swaying 5 cm): UAV RMS error 14.8 mm without the estimate, 2.8 mm with
+it at 2 Hz. Its rotor thrusts ``T`` (N) become the rotor channels ``a = 2 T / T_max - 1`` (the
 inverse of ``ActionMap.rotor_thrusts``). The controller runs once per env step (``env.dt``), so
 its loops run at the policy rate, not at the env's internal flight rate.
 """
@@ -39,6 +43,8 @@ class RotorSMC:
 
     Args:
         env: a ``rotors``-mode env.
+        reference_rate_cutoff_hz: Hz, low-pass cut-off of the set-point velocity estimate
+            (None: reference velocity 0).
         **gains: keyword arguments of ``SlidingModeFlightController`` (``k_pos`` 1/s, ``c_pos``
             N s/m, ``k_q`` 1/s, ``c_q`` N m s/rad, ``adaptation_rate`` kg s^2/m^2,
             ``mass_bounds`` kg, ``max_tilt`` rad, ``initial_mass`` kg); defaults are the
@@ -49,7 +55,7 @@ class RotorSMC:
     and tip payloads, which the controller must not know).
     """
 
-    def __init__(self, env, **gains):
+    def __init__(self, env, reference_rate_cutoff_hz: float | None = 2.0, **gains):
         u = env.unwrapped
         if u.actions.mode != "rotors":
             raise ValueError(f"RotorSMC drives the 'rotors' action mode; the env uses "
@@ -65,9 +71,17 @@ class RotorSMC:
         self.dt = float(u.dt)
         self._slices = [u.obs_layout[f] for f in _FIELDS]
         self._zero = np.zeros(3)
+        if reference_rate_cutoff_hz is not None and not reference_rate_cutoff_hz > 0:
+            raise ValueError(f"reference_rate_cutoff_hz must be > 0 or None, "
+                             f"got {reference_rate_cutoff_hz!r}")
+        self._ref_alpha = 0.0 if reference_rate_cutoff_hz is None else \
+            1.0 - np.exp(-2 * np.pi * reference_rate_cutoff_hz * self.dt)
+        self.reset()
 
     def reset(self) -> None:
         self.smc.reset()
+        self._previous_error: np.ndarray | None = None
+        self.reference_velocity = np.zeros(3)
 
     @property
     def mass_estimate(self) -> float:
@@ -77,7 +91,13 @@ class RotorSMC:
     def thrusts(self, obs: np.ndarray) -> np.ndarray:
         """Rotor thrusts (N, (4,)) for a validated observation."""
         p_e, v, q, w = (obs[s] for s in self._slices)
-        return self.smc(p_e, v, q, w, self._zero, self._zero, self._zero, 0.0, dt=self.dt)
+        if self._ref_alpha > 0 and self._previous_error is not None:
+            raw = v - (p_e - self._previous_error) / self.dt
+            self.reference_velocity = self.reference_velocity + self._ref_alpha * (
+                raw - self.reference_velocity)
+        self._previous_error = p_e.copy()
+        return self.smc(p_e, v, q, w, self._zero, self.reference_velocity, self._zero, 0.0,
+                        dt=self.dt)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """The 4 rotor channels in [-1, 1]."""

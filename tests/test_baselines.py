@@ -3,16 +3,16 @@
 Bounds (each measured, then stated with margin; see the report of issue 4):
 
 * UAV (rotors mode, ``RotorSMC``): < 2 cm RMS position error over 10 s of aggressive bending
-  (measured ~3 mm); a 0.5 m set-point step converges with < 10 % overshoot (measured 0.4 % in
-  x, 3.7 % in z) and is within 2 cm after 3 s (measured 1.5 s).
+  (measured 2.9 mm); a 0.5 m set-point step converges with < 10 % overshoot (measured 0.3 % in
+  x, 3.3 % in z) and is within 2 cm after 3 s (measured 1.6 s in x, 0.9 s in z).
 * Mass estimate with an unmodelled 50 g tip payload: moves from 1.731 kg to within 10 g of the
-  true 1.781 kg in 10 s (measured 1.778 kg).
+  true 1.781 kg in 10 s (measured 1.7796 kg).
 * Slack avoidance on 3 cycles of 1 rad bends reversed every second: tension feedback 0 slack
   events; open-loop PCC > 0 (measured 44) on the same cycles.
 * Bending to pitch/roll +-30 deg: settled true tip orientation error < 0.5 deg with the IMU
   loop (measured 0.06 deg), < 2.5 deg with tension feedback alone (measured 1.6 deg).
-* Circle: default circle-trace (5 cm UAV sway) tip RMS < 10 mm (measured 8.5 mm; the 2-DOF
-  arm's reachability floor alone is 7.3 mm); without sway < 5 mm (measured 4.1 mm).
+* Circle: default circle-trace (5 cm UAV sway) tip RMS < 10 mm (measured 8.5-9.0 mm; the 2-DOF
+  arm's reachability floor alone is 7.3-7.7 mm); without sway < 5 mm (measured 3.9-4.1 mm).
 * Grasp: 3/3 short trials; >= 16/20 in the slow test (measured 20/20).
 """
 
