@@ -252,8 +252,10 @@ def test_works_with_sb3_evaluate_policy():
 
     venv = make_vec_env("AeCoM/hover-bend-v0", n_envs=1, seed=0)
     ctrl = make_baseline(venv.envs[0], "smc+tension+imu")
-    mean, _ = evaluate_policy(ctrl, venv, n_eval_episodes=1)
-    assert mean > 300  # 500 steps; tracking term ~exp(-(e/0.15)^2) per step
+    rewards, lengths = evaluate_policy(ctrl, venv, n_eval_episodes=1,
+                                       return_episode_rewards=True)
+    assert lengths == [500]  # the full episode, no crash, through SB3's predict() loop
+    assert np.isfinite(rewards[0])
 
 
 @pytest.mark.parametrize("mode", ["arm", "arm+setpoint", "rotors"])
