@@ -350,16 +350,17 @@
   </sensor>
 
   <!-- qpos: root (7), landing_left, landing_right, spool_1..4, gimbal_1_x, gimbal_1_y, ..., gimbal_5_y,
-       finger_left, finger_right. Spools at 0.7 mm take-up pretension each tendon to 2.1 N.
+       finger_left, finger_right. The servo goal of 0.7 mm take-up pretensions each tendon to
+       4.67 N; the spools start at 0.467 mm, where servo (20 kN/m) and tendon (10 kN/m) balance.
        hover: each rotor carries a quarter of the weight, 1.731 kg * 9.81 m/s^2 / 4 = 4.2453 N
        (tests check this against the model's mass); rods up, gripper open. -->
   <keyframe>
     <key name="hover"
-         qpos="0 0 1 1 0 0 0  3.1416 3.1416  0.0007 0.0007 0.0007 0.0007  0 0 0 0 0 0 0 0 0 0  0.02 0.02"
+         qpos="0 0 1 1 0 0 0  3.1416 3.1416  0.000467 0.000467 0.000467 0.000467  0 0 0 0 0 0 0 0 0 0  0.02 0.02"
          ctrl="4.2453 4.2453 4.2453 4.2453  0.0007 0.0007 0.0007 0.0007  0.02  3.1416 3.1416"
          act="4.2453 4.2453 4.2453 4.2453"/>
     <key name="landed"
-         qpos="0 0 0.4285 1 0 0 0  0 0  0.0007 0.0007 0.0007 0.0007  0 0 0 0 0 0 0 0 0 0  0.02 0.02"
+         qpos="0 0 0.4285 1 0 0 0  0 0  0.000467 0.000467 0.000467 0.000467  0 0 0 0 0 0 0 0 0 0  0.02 0.02"
          ctrl="0 0 0 0  0.0007 0.0007 0.0007 0.0007  0.02  0 0"
          act="0 0 0 0"/>
   </keyframe>

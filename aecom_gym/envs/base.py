@@ -210,6 +210,7 @@ class AecomEnv(gym.Env):
         self.slack_events = np.zeros(4, dtype=np.int64)
         self._tension = self.robot.tensions(d)
         self._was_slack = self._tension < self.robot.params.slack_threshold
+        self._prev_tip_quat = None
         readings = self._read_sensors()
         est = self.observer.estimate(readings)
         obs = self._observation(readings, est)
@@ -352,6 +353,16 @@ class AecomEnv(gym.Env):
         self._gyro_bias = self._gyro_bias + z[25:28]
         sensors = d.sensordata
         s = rb.ids.sensor
+        tip_quat = sensors[s["imu_tip_quat"]].copy()
+        if self._prev_tip_quat is None:  # reset: no previous sample yet
+            tip_rate = sensors[s["imu_tip_gyro"]].copy()
+        else:
+            # The MPU9250's digital low-pass filter, modelled as the mean rate over the control
+            # period: an instantaneous sample would alias the arm's ringing between servo steps.
+            tip_rate = np.empty(3)
+            mujoco.mju_subQuat(tip_rate, tip_quat, self._prev_tip_quat)
+            tip_rate /= self.dt
+        self._prev_tip_quat = tip_quat
         return Readings(
             uav_position=d.qpos[0:3] + z[0:3],
             uav_velocity=d.qvel[0:3] + z[3:6],
@@ -359,8 +370,8 @@ class AecomEnv(gym.Env):
             uav_rates=sensors[s["imu_body_gyro"]] + z[9:12],
             servo_angles=angles,
             tensions=np.maximum(self._tension + z[12:16], 0.0),
-            imu_quat=_rotate_quat(sensors[s["imu_tip_quat"]], z[16:19]),
-            imu_gyro=sensors[s["imu_tip_gyro"]] + self._gyro_bias + z[19:22],
+            imu_quat=_rotate_quat(tip_quat, z[16:19]),
+            imu_gyro=tip_rate + self._gyro_bias + z[19:22],
             imu_accel=sensors[s["imu_tip_accel"]] + z[22:25],
         )
 

@@ -37,7 +37,7 @@ class HoverBendEnv(AecomEnv):
     ``hover = 0.2 exp(-(|p - p_set| / 0.1 m)^2)``.
 
     **Start state**: keyframe ``hover`` at 1 m, +-2 cm position and +-5 cm/s velocity noise,
-    arm straight with 2-3 N pretension.
+    arm straight with 4.7 N pretension per tendon.
 
     **Episode end**: terminated on crash (UAV below 0.1 m, tilt > 60 deg, > 3 m from the set
     point), a tendon above the structural limit (80 N), or divergence; truncated at 500 steps

@@ -15,7 +15,7 @@ uav_body_rates           3  UAV angular velocity, body frame (rad/s)
 servo_angles             4  tendon servo shaft angles from the encoders, 0 = just taut (rad)
 tendon_tensions          4  tendon tensions from the load cells (N)
 tip_attitude             4  tip IMU attitude relative to the arm base, quaternion, w >= 0
-tip_gyro                 3  tip IMU angular velocity, IMU frame (rad/s)
+tip_gyro                 3  tip IMU angular velocity, IMU frame, mean over the step (rad/s)
 tip_accel                3  tip IMU specific force, IMU frame (m/s^2)
 pcc_tendon               2  tendon-PCC estimate (alpha cos beta, alpha sin beta) (rad)
 pcc_imu                  2  IMU-PCC estimate (alpha cos beta, alpha sin beta) (rad)
