@@ -11,8 +11,9 @@ Bounds (each measured, then stated with margin; see the report of issue 4):
   events; open-loop PCC > 0 (measured 44) on the same cycles.
 * Bending to pitch/roll +-30 deg: settled true tip orientation error < 0.5 deg with the IMU
   loop (measured 0.06 deg), < 2.5 deg with tension feedback alone (measured 1.6 deg).
-* Circle: default circle-trace (5 cm UAV sway) tip RMS < 10 mm (measured 8.5-9.0 mm; the 2-DOF
-  arm's reachability floor alone is 7.3-7.7 mm); without sway < 5 mm (measured 3.9-4.1 mm).
+* Circle: default circle-trace (2 cm UAV sway) tip RMS < 7 mm (measured 4.7 mm; with a 5 cm sway
+  the 2-DOF arm's reachability floor alone is 7.3-7.7 mm); without sway < 5 mm (measured
+  3.9-4.1 mm).
 * Grasp: 3/3 short trials; >= 16/20 in the slow test (measured 20/20).
 """
 
@@ -149,11 +150,11 @@ def test_bending_to_pitch_and_roll_settles():
 
 
 def test_circle_trace_tip_rms():
-    env = gym.make("AeCoM/circle-trace-v0")  # the default circle: noise and DR on, 5 cm sway
+    env = gym.make("AeCoM/circle-trace-v0")  # the default circle: noise and DR on, 2 cm sway
     infos = run(env, make_baseline(env, "smc+tip-smc"), seed=0, steps=500)
     rms = infos[-1]["tip_rms_mm"]
     print(f"default circle tip RMS {rms:.2f} mm")
-    assert rms < 10.0
+    assert rms < 7.0
     assert sum(infos[-1]["slack_events"]) == 0
     env = gym.make("AeCoM/circle-trace-v0", uav_amplitude=0.0)
     rms0 = run(env, make_baseline(env, "smc+tip-smc"), seed=0, steps=500)[-1]["tip_rms_mm"]

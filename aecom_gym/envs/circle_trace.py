@@ -43,7 +43,8 @@ class CircleTraceEnv(AecomEnv):
 
     **Arguments**: ``radius`` (m, 0.04), ``period`` (s, 4.0), ``plane`` (``"horizontal"``
     or ``"vertical"``: the x-z plane; the arm cannot shorten, so there the UAV set point
-    carries the circle's vertical component), ``uav_amplitude`` (m, 0.05); all of ``AecomEnv``'s.
+    carries the circle's vertical component), ``uav_amplitude`` (m, 0.02: the arm cannot shorten,
+    so a larger sway puts part of the reference out of its reach); all of ``AecomEnv``'s.
 
     **Version history**: v0: initial release.
     """
@@ -51,7 +52,7 @@ class CircleTraceEnv(AecomEnv):
     task_fields = (("target_error", 3, 10.0), ("phase", 2, 1.0))
 
     def __init__(self, radius: float = 0.04, period: float = 4.0, plane: str = "horizontal",
-                 uav_amplitude: float = 0.05, **kwargs):
+                 uav_amplitude: float = 0.02, **kwargs):
         if not 0 < radius <= 0.12:
             raise ValueError(f"radius must be in (0, 0.12] m (the arm's reach), got {radius!r}")
         if not period > 0:
