@@ -178,7 +178,8 @@ def make_callbacks(config: dict, run_dir: Path, eval_venv, rows: list[dict], t0:
     eval_cb = EvalCallback(eval_venv, n_eval_episodes=config["eval_episodes"],
                            eval_freq=max(config["eval_freq"] // n_envs, 1), deterministic=True,
                            callback_after_eval=CurveWriter(), log_path=str(run_dir), verbose=0)
-    ckpt = CheckpointCallback(save_freq=max(50000 // n_envs, 1), save_path=str(run_dir / "checkpoints"),
+    ckpt = CheckpointCallback(save_freq=max(50000 // n_envs, 1),
+                              save_path=str(run_dir / "checkpoints"),
                               name_prefix="model", save_vecnormalize=True)
     return [eval_cb, ckpt]
 

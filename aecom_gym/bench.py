@@ -147,7 +147,8 @@ def run(quick: bool) -> str:
 
     raw = raw_mj_step(steps * 10, repeats)
     lines += ["| raw physics | value |", "|---|---|",
-              f"| mj_step in flight, noisy controls | {1e6 * raw:.1f} us ({1 / raw:,.0f} steps/s) |",
+              f"| mj_step in flight, noisy controls | {1e6 * raw:.1f} us "
+              f"({1 / raw:,.0f} steps/s) |",
               ""]
 
     lines += ["| env ID | action mode | env.step (us) | its physics (us) | ratio | overhead (us) "
@@ -185,7 +186,8 @@ def run(quick: bool) -> str:
               "|---|---|---|"]
     for r in (ours, hopper):
         lines.append(f"| {r['env']} | {r['steps_per_s']:,.0f} | {100 * r['env_share']:.0f} % |")
-    lines.append(f"| ratio hover-bend / Hopper-v5 | {ours['steps_per_s'] / hopper['steps_per_s']:.2f}"
+    ratio = ours["steps_per_s"] / hopper["steps_per_s"]
+    lines.append(f"| ratio hover-bend / Hopper-v5 | {ratio:.2f}"
                  " | |")
     return "\n".join(lines)
 

@@ -42,35 +42,9 @@ from aecom_gym import validation
 from aecom_gym.envs.hover_bend import HoverBendEnv
 from baselines.registry import make_baseline
 
-__all__ = ["FixedTargetHoverBend", "Results", "main", "run_all"]
+__all__ = ["Results", "main", "run_all"]
 
 DEG = np.pi / 180
-
-
-class FixedTargetHoverBend(HoverBendEnv):
-    """hover-bend with a fixed, repeating target sequence instead of random targets.
-
-    Same observation, action, reward and info as ``AeCoM/hover-bend-v0``; the target switches
-    to the next ``(alpha, beta)`` (rad) of ``targets`` every ``target_period`` s.
-
-    Args:
-        targets: sequence of ``(alpha, beta)`` bends (rad), cycled.
-        **kwargs: ``HoverBendEnv`` arguments.
-    """
-
-    def __init__(self, targets, **kwargs):
-        self.targets = [(float(a), float(b)) for a, b in targets]
-        if not self.targets:
-            raise ValueError("targets must not be empty")
-        super().__init__(**kwargs)
-
-    def _task_update(self) -> None:
-        if self.time_in_episode + 1e-9 >= self._next_target_time:
-            k = int(round(self._next_target_time / self.target_period)) % len(self.targets)
-            self.target_alpha, self.target_beta = self.targets[k]
-            self.target_features = kin.pcc_features(self.target_alpha, self.target_beta)
-            self._target_axis = kin.pcc_tip_rotation(self.target_alpha, self.target_beta)[:, 2]
-            self._next_target_time += self.target_period
 
 
 def pitch_roll(pitch_deg: float = 0.0, roll_deg: float = 0.0) -> tuple[float, float]:
@@ -142,7 +116,7 @@ def bending(res: Results, out: Path, quick: bool) -> None:
              [f"roll {s * a:+d}" for a in angles for s in (1, -1)]
     period, settle = 3.0, 1.0  # s per target, s scored at the end of each
     seeds = [0] if quick else [0, 1, 2]
-    env = FixedTargetHoverBend(targets, target_period=period, sensor_noise=True,
+    env = HoverBendEnv(target_sequence=targets, target_period=period, sensor_noise=True,
                                domain_randomization=False)
     n_per, n_settle = int(round(period / env.dt)), int(round(settle / env.dt))
     steps = n_per * len(targets)
@@ -255,7 +229,7 @@ def slack_cycles(res: Results, out: Path, quick: bool) -> None:
     cycle = [(alpha, 0.0), (alpha, np.pi), (alpha, np.pi / 2), (alpha, -np.pi / 2)]
     n_cycles = 3 if quick else 10
     seeds = [0] if quick else [0, 1, 2, 3, 4]
-    env = FixedTargetHoverBend(cycle, target_period=period, sensor_noise=True,
+    env = HoverBendEnv(target_sequence=cycle, target_period=period, sensor_noise=True,
                                domain_randomization=False)
     threshold = env.robot.params.slack_threshold
     n_per = int(round(period / env.dt))

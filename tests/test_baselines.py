@@ -23,6 +23,7 @@ import pytest
 
 import aecom_gym
 from aecom_gym.envs.actions import ACTION_MODES
+from aecom_gym.envs.hover_bend import HoverBendEnv
 from baselines import (
     BASELINES,
     CommonModeModel,
@@ -34,7 +35,7 @@ from baselines import (
     TipSlidingModeController,
     make_baseline,
 )
-from baselines.experiments import FixedTargetHoverBend, controller_cost, pitch_roll
+from baselines.experiments import controller_cost, pitch_roll
 
 AGGRESSIVE = [(1.0, 0.0), (1.0, np.pi), (1.0, np.pi / 2), (1.0, -np.pi / 2)]  # 1 rad, 4 planes
 
@@ -51,7 +52,7 @@ def run(env, ctrl, seed, steps):
     return infos
 
 
-class StepHoverBend(FixedTargetHoverBend):
+class StepHoverBend(HoverBendEnv):
     """Straight-arm hover with the set point displaced by ``jump`` (m) at reset."""
 
     jump = np.zeros(3)
@@ -63,8 +64,8 @@ class StepHoverBend(FixedTargetHoverBend):
 
 # ----------------------------------------------------------------------------- UAV
 def test_rotor_smc_hovers_while_arm_bends():
-    env = FixedTargetHoverBend(AGGRESSIVE, target_period=1.0, action_mode="rotors",
-                               domain_randomization=False)
+    env = HoverBendEnv(target_sequence=AGGRESSIVE, target_period=1.0, action_mode="rotors",
+                       domain_randomization=False)
     ctrl = make_baseline(env, "smc+tension")
     assert isinstance(ctrl.flight, RotorSMC)
     infos = run(env, ctrl, seed=0, steps=500)
@@ -78,7 +79,7 @@ def test_rotor_smc_hovers_while_arm_bends():
 
 @pytest.mark.parametrize("axis", [0, 2])
 def test_rotor_smc_step_response(axis):
-    env = StepHoverBend([(0.0, 0.0)], action_mode="rotors", domain_randomization=False)
+    env = StepHoverBend(target_sequence=[(0.0, 0.0)], action_mode="rotors", domain_randomization=False)
     env.jump = 0.5 * np.eye(3)[axis]
     ctrl = HoverController(env)
     infos = run(env, ctrl, seed=0, steps=400)
@@ -94,8 +95,8 @@ def test_rotor_smc_step_response(axis):
 
 
 def test_mass_estimate_moves_towards_true_mass():
-    env = FixedTargetHoverBend([(0.0, 0.0)], action_mode="rotors", domain_randomization=False,
-                               tip_mass=0.05)
+    env = HoverBendEnv(target_sequence=[(0.0, 0.0)], action_mode="rotors",
+                       domain_randomization=False, tip_mass=0.05)
     ctrl = HoverController(env)
     m0 = ctrl.flight.mass_estimate
     run(env, ctrl, seed=0, steps=500)
@@ -118,7 +119,7 @@ def test_rotor_smc_is_the_envs_controller_class():
 
 # ----------------------------------------------------------------------------- arm
 def test_tension_feedback_avoids_slack_open_loop_does_not():
-    env = FixedTargetHoverBend(AGGRESSIVE, target_period=1.0, domain_randomization=False)
+    env = HoverBendEnv(target_sequence=AGGRESSIVE, target_period=1.0, domain_randomization=False)
     steps = 3 * len(AGGRESSIVE) * int(round(1.0 / env.dt))  # 3 cycles
     out = {}
     for name in ("smc+tension", "smc+pcc-open-loop"):
@@ -138,7 +139,7 @@ def test_tension_feedback_avoids_slack_open_loop_does_not():
 def test_bending_to_pitch_and_roll_settles():
     targets = [pitch_roll(pitch_deg=30), pitch_roll(pitch_deg=-30), pitch_roll(roll_deg=30),
                pitch_roll(roll_deg=-30)]
-    env = FixedTargetHoverBend(targets, target_period=3.0, domain_randomization=False)
+    env = HoverBendEnv(target_sequence=targets, target_period=3.0, domain_randomization=False)
     n = int(round(3.0 / env.dt))
     for name, bound in (("smc+tension+imu", 0.5), ("smc+tension", 2.5)):
         infos = run(env, make_baseline(env, name), seed=0, steps=n * len(targets))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from aecom_gym.envs.hover_bend import HoverBendEnv
-from baselines.experiments import FixedTargetHoverBend, main, pitch_roll
+from baselines.experiments import main, pitch_roll
 
 PNGS = ("bending.png", "circle.png", "slack_tension.png", "kinematics.png", "grasp.png")
 
@@ -46,7 +46,7 @@ def test_quick_run_writes_table_and_plots(tmp_path, capsys):
 
 def test_fixed_target_env_cycles_its_targets():
     targets = [pitch_roll(pitch_deg=30), pitch_roll(roll_deg=-45)]
-    env = FixedTargetHoverBend(targets, target_period=0.1, sensor_noise=False,
+    env = HoverBendEnv(target_sequence=targets, target_period=0.1, sensor_noise=False,
                                domain_randomization=False)
     plain = HoverBendEnv()
     assert env.obs_layout == plain.obs_layout
@@ -60,7 +60,7 @@ def test_fixed_target_env_cycles_its_targets():
     np.testing.assert_allclose(target, [0.25 * np.pi * np.cos(np.pi / 2), 0.25 * np.pi],
                                atol=1e-6)
     with pytest.raises(ValueError):
-        FixedTargetHoverBend([])
+        HoverBendEnv(target_sequence=[])
 
 
 def test_pitch_roll_conventions():

@@ -90,7 +90,7 @@ class AerialGraspEnv(AecomEnv):
         self._object_body = m.body("object").id
         self._object_qpos = int(m.joint("object").qposadr[0])
         self._object_geom = m.geom("object").id
-        self._finger_geoms = {m.geom("finger_left_collision").id, m.geom("finger_right_collision").id}
+        self._finger_geoms = {m.geom(f"finger_{side}_collision").id for side in ("left", "right")}
         self._finger_qpos = int(m.joint("finger_left").qposadr[0])
 
     def _build_model(self) -> mujoco.MjModel:

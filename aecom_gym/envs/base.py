@@ -85,7 +85,8 @@ class AecomEnv(gym.Env):
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         self.noise = resolve(sensor_noise, SensorNoise, NO_SENSOR_NOISE)
         self.randomization = resolve(domain_randomization, DomainRandomization, NO_RANDOMIZATION)
         self.tip_mass_range = _mass_range(tip_mass)
@@ -499,7 +500,8 @@ def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:
 def _mass_range(tip_mass) -> tuple[float, float]:
     lo, hi = (tip_mass, tip_mass) if np.isscalar(tip_mass) else tuple(tip_mass)
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-        raise ValueError(f"tip_mass must be a mass >= 0 kg or a (low, high) range, got {tip_mass!r}")
+        raise ValueError(
+            f"tip_mass must be a mass >= 0 kg or a (low, high) range, got {tip_mass!r}")
     return float(lo), float(hi)
 
 

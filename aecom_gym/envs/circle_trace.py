@@ -35,7 +35,8 @@ class CircleTraceEnv(AecomEnv):
     then the previous action.
 
     **Reward** (terms in ``info``): ``tracking = 0.5 exp(-(e / 0.05 m)^2) +
-    0.5 exp(-(e / 0.01 m)^2)`` with e the true tip distance to the reference; plus the shared ``slack``, ``action_rate``, ``hover`` terms.
+    0.5 exp(-(e / 0.01 m)^2)`` with e the true tip distance to the reference; plus the shared
+    ``slack``, ``action_rate``, ``hover`` terms.
 
     **Start state / episode end**: as hover-bend; 500 steps (10 s).
 

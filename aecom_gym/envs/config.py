@@ -34,7 +34,8 @@ class SensorNoise:
     servo_quantisation: bool = True
 
 
-NO_SENSOR_NOISE = SensorNoise(**{f.name: 0.0 for f in fields(SensorNoise)} | {"servo_quantisation": False})
+NO_SENSOR_NOISE = SensorNoise(
+    **{f.name: 0.0 for f in fields(SensorNoise)} | {"servo_quantisation": False})
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.envs.base import AecomEnv
+from aecom_gym.envs.targets import BendTargets
 
 
 class HoverBendEnv(AecomEnv):
@@ -46,35 +47,29 @@ class HoverBendEnv(AecomEnv):
     **Info**: ``tip_orientation_error_deg`` (true), ``target_alpha``, ``target_beta``, plus the
     common keys (``tension``, ``slack``, ``slack_time``, ``tip_pos_*``, ``diverged``).
 
-    **Arguments**: ``target_period`` (s, 2.5), ``max_target_alpha`` (rad, 1.0); all of
-    ``AecomEnv``'s.
+    **Arguments**: ``target_period`` (s, 2.5), ``max_target_alpha`` (rad, 1.0),
+    ``target_sequence`` (None: random targets; or ``[(alpha, beta), ...]`` rad to cycle, the
+    paper's predefined orientations); all of ``AecomEnv``'s.
 
     **Version history**: v0: initial release.
     """
 
     task_fields = (("target", 2, np.pi), ("target_error", 2, 2 * np.pi))
 
-    def __init__(self, target_period: float = 2.5, max_target_alpha: float = 1.0, **kwargs):
-        if not target_period > 0:
-            raise ValueError(f"target_period must be > 0 s, got {target_period!r}")
-        if not 0 < max_target_alpha <= 1.6:
-            raise ValueError(f"max_target_alpha must be in (0, 1.6] rad, got {max_target_alpha!r}")
-        self.target_period = float(target_period)
-        self.max_target_alpha = float(max_target_alpha)
+    def __init__(self, target_period: float = 2.5, max_target_alpha: float = 1.0,
+                 target_sequence=None, **kwargs):
+        self.targets = BendTargets(target_period, max_target_alpha, target_sequence)
         super().__init__(**kwargs)
 
     def _task_reset(self) -> None:
-        self._next_target_time = 0.0
+        self.targets.reset()
         self._task_update()
 
     def _task_update(self) -> None:
-        if self.time_in_episode + 1e-9 >= self._next_target_time:
-            rng = self.np_random
-            self.target_alpha = float(self.max_target_alpha * np.sqrt(rng.uniform(0.05, 1.0)))
-            self.target_beta = float(rng.uniform(-np.pi, np.pi))
+        if self.targets.update(self.time_in_episode, self.np_random):
+            self.target_alpha, self.target_beta = self.targets.alpha, self.targets.beta
             self.target_features = kin.pcc_features(self.target_alpha, self.target_beta)
             self._target_axis = kin.pcc_tip_rotation(self.target_alpha, self.target_beta)[:, 2]
-            self._next_target_time += self.target_period
 
     def _task_observation(self, est) -> np.ndarray:
         return np.concatenate([self.target_features, self.target_features - est.pcc_imu])
@@ -106,4 +101,5 @@ class HoverBendEnv(AecomEnv):
         pb, Rb = self.robot.arm_base_pose(self.data)
         axis = Rb @ self._target_axis
         tip = self.robot.tip_pose(self.data)[0]
-        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], tip + 0.05 * axis, [0.1, 0.9, 0.1, 1])]
+        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], tip + 0.05 * axis,
+                 [0.1, 0.9, 0.1, 1])]

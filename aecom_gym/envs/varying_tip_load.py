@@ -9,6 +9,7 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.envs.base import AecomEnv
+from aecom_gym.envs.targets import BendTargets
 
 
 class VaryingTipLoadEnv(AecomEnv):
@@ -50,25 +51,17 @@ class VaryingTipLoadEnv(AecomEnv):
 
     def __init__(self, tip_mass=(0.0, 0.05), target_period: float = 2.5,
                  max_target_alpha: float = 1.0, **kwargs):
-        if not target_period > 0:
-            raise ValueError(f"target_period must be > 0 s, got {target_period!r}")
-        if not 0 < max_target_alpha <= 1.6:
-            raise ValueError(f"max_target_alpha must be in (0, 1.6] rad, got {max_target_alpha!r}")
-        self.target_period = float(target_period)
-        self.max_target_alpha = float(max_target_alpha)
+        self.targets = BendTargets(target_period, max_target_alpha)
         super().__init__(tip_mass=tip_mass, **kwargs)
 
     def _task_reset(self) -> None:
-        self._next_target_time = 0.0
+        self.targets.reset()
         self._task_update()
 
     def _task_update(self) -> None:
-        if self.time_in_episode + 1e-9 >= self._next_target_time:
-            rng = self.np_random
-            alpha = self.max_target_alpha * np.sqrt(rng.uniform(0.05, 1.0))
-            beta = rng.uniform(-np.pi, np.pi)
-            self.target = kin.pcc_tip_position(alpha, beta, self.robot.params.arm_length)
-            self._next_target_time += self.target_period
+        if self.targets.update(self.time_in_episode, self.np_random):
+            self.target = kin.pcc_tip_position(self.targets.alpha, self.targets.beta,
+                                               self.robot.params.arm_length)
 
     def _task_observation(self, est) -> np.ndarray:
         return np.concatenate([self.target, self.target - est.tip_base_imu_pcc])
