@@ -7,10 +7,12 @@ keyframe or bending back and forth through its tendon servos.
 
 from __future__ import annotations
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
+import aecom_gym  # noqa: F401  (registers the env IDs)
 from aecom_gym.control import FlightParams, SlidingModeFlightController
 from aecom_gym.model import load_model
 
@@ -232,13 +234,142 @@ def test_mixer_exact_when_unsaturated_and_bounded_when_saturated(params):
     np.testing.assert_allclose(wrench[:3], [20.0, 0.5, 0.0], atol=1e-12)
     assert 0 < wrench[3] < 1.0
     assert np.any(np.isclose(f, params.max_thrust) | np.isclose(f, params.min_thrust))
-    # More roll/pitch than the rotors can give: scaled down along the commanded direction, to
-    # the full rotor range (the collective is then whatever that leaves).
+    # More roll/pitch than fits below a 20 N (5 N a rotor) collective: scaled down along the
+    # commanded direction until the unloaded rotor sits at its minimum; the collective is kept
+    # (not raised to make room: max_collective_boost = 0).
     f = ctrl.mix(20.0, [6.0, 3.0, 0.0])
     wrench = alloc @ f
     assert 0 < wrench[1] < 6.0
     assert wrench[1] / wrench[2] == pytest.approx(2.0, rel=1e-9)
+    assert wrench[0] == pytest.approx(20.0, abs=1e-9)
+    assert f.min() == pytest.approx(params.min_thrust.min(), abs=1e-9)
+    # Near full thrust the collective comes down instead, to fit the whole rotor range.
+    f = ctrl.mix(44.0, [6.0, 3.0, 0.0])
+    wrench = alloc @ f
+    assert wrench[0] < 44.0 and wrench[1] / wrench[2] == pytest.approx(2.0, rel=1e-9)
     assert np.ptp(f) == pytest.approx(np.min(params.max_thrust - params.min_thrust))
+
+
+@pytest.mark.parametrize("boost", [0.0, 2.0, np.inf])
+def test_saturated_mixer_raises_the_collective_at_most_the_boost(params, boost):
+    """Applied collective <= max(command + max_collective_boost, collective_floor) (default half
+    the weight). An unbounded boost (the old mixer, "airmode") raises 17 N to the 24 N mid-range."""
+    ctrl = SlidingModeFlightController(params, max_collective_boost=boost)
+    alloc = params.allocation
+    rng = np.random.default_rng(3)
+    collective = np.r_[rng.uniform(-5.0, 60.0, 300), np.full(100, params.mass * params.gravity)]
+    torque = rng.normal(size=(400, 3)) * [3.0, 3.0, 0.3]
+    f = ctrl.mix(collective, torque)
+    assert np.all((f >= params.min_thrust) & (f <= params.max_thrust))
+    applied = f @ alloc[0]
+    saturated = np.any((f == params.min_thrust) | (f == params.max_thrust), axis=1)
+    assert saturated.sum() > 100  # the bound is exercised
+    if np.isfinite(boost):
+        floor = ctrl.collective_floor
+        assert floor == pytest.approx(0.5 * params.mass * params.gravity)
+        assert np.all(applied <= np.maximum(collective + boost, floor) + 1e-9)
+        assert (applied > np.maximum(collective, floor) + 1e-6).any() == (boost > 0)
+        assert (applied > collective + 1e-6).any()  # below the floor it does raise
+    # Hover collective, roll/pitch wider than the 4.2 N below hover on each rotor.
+    hover = params.mass * params.gravity
+    wrench = alloc @ ctrl.mix(hover, [4.0, -2.0, 0.0])
+    assert wrench[0] == pytest.approx(min(hover + boost, 24.0), abs=1e-4)  # 24 N: mid-range
+    assert wrench[1] / wrench[2] == pytest.approx(-2.0, rel=1e-9)
+
+
+def test_mixer_gives_worlds_that_fit_their_exact_thrusts_in_a_saturated_batch(params):
+    """A world that fits only thanks to its yaw torque (roll/pitch alone would take rotor 1 below
+    0 N) is exact whether mixed alone or next to a saturated world."""
+    ctrl = SlidingModeFlightController(params)
+    collective, torque = np.array([4.0, 20.0]), np.array([[0.4, 0.4, -0.02], [6.0, 3.0, 0.0]])
+    alone = ctrl.mix(collective[0], torque[0])
+    np.testing.assert_allclose(params.allocation @ alone, np.r_[4.0, torque[0]], atol=1e-12)
+    batched = ctrl.mix(collective, torque)
+    np.testing.assert_array_equal(batched[0], alone)
+    np.testing.assert_array_equal(batched[1], ctrl.mix(collective[1], torque[1]))
+
+
+def test_mass_adaptation_uses_the_vertical_channel_only(params):
+    """m_hat' = -lambda S_z phi_z: horizontal errors leave the estimate alone."""
+    ctrl = SlidingModeFlightController(params)
+    level = np.array([1.0, 0.0, 0.0, 0.0])
+    p, v = HOVER + [0.3, -0.2, 0.0], np.array([0.4, 0.5, 0.0])  # S_xy != 0, S_z = 0
+    ctrl(p, v, level, np.zeros(3), HOVER, [-0.3, 0.2, 0.0], dt=CONTROL_DT)
+    assert ctrl.mass_estimate == params.mass
+    v[2] = -0.1  # sinking: S_z = -0.1, phi_z = g + k_z 0.1
+    ctrl(p, v, level, np.zeros(3), HOVER, dt=CONTROL_DT)
+    s_z, phi_z = -0.1, params.gravity + ctrl.k_pos[2] * 0.1
+    expected = params.mass - CONTROL_DT * ctrl.adaptation_rate * s_z * phi_z
+    assert ctrl.mass_estimate == pytest.approx(expected, rel=0, abs=1e-12)
+
+
+@pytest.mark.parametrize(("roll_deg", "max_loss"), [(90.0, 0.8), (120.0, 1.3)])
+def test_recovers_from_a_large_attitude_error(model, params, roll_deg, max_loss):
+    """Released at 3 m rolled 90 / 120 deg: level and back on the set point within 3 s, height
+    lost 0.50 / 0.94 m (measured). The commanded collective U . (R e3) is near 0 then; the
+    collective floor keeps roll authority (collective_floor=0: 2.8 m lost at 90 deg, 120 deg
+    ends upside down)."""
+    ctrl = SlidingModeFlightController(params)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    target = np.array([0.0, 0.0, 3.0])
+    half = np.radians(roll_deg) / 2
+    data.qpos[0:7] = [*target, np.cos(half), np.sin(half), 0.0, 0.0]
+    rotors = [model.actuator(f"rotor_{i}").id for i in range(1, 5)]
+    substeps = round(CONTROL_DT / model.opt.timestep)
+    lowest = target[2]
+    for _ in range(300):
+        data.ctrl[rotors] = ctrl(
+            data.qpos[0:3], data.qvel[0:3], data.qpos[3:7], data.qvel[3:6], target, dt=CONTROL_DT
+        )
+        mujoco.mj_step(model, data, nstep=substeps)
+        lowest = min(lowest, data.qpos[2])
+    assert target[2] - lowest < max_loss
+    assert data.xmat[model.body("uav").id][8] > np.cos(np.radians(5.0))
+    assert np.linalg.norm(data.qpos[0:3] - target) < 0.1
+
+
+def _explore(env_id, seed, axes, seconds=15.0):
+    """Random set-point offsets (a policy exploring arm+setpoint mode): the commanded offset jumps
+    every 20 ms, the env slews the set point at 0.5 m/s per axis. Returns (steps, terminated,
+    altitude error relative to the set point (m) per step)."""
+    kwargs = {} if "grasp" in env_id else {"action_mode": "arm+setpoint"}
+    env = gym.make(env_id, max_episode_steps=10**6, **kwargs)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    rng = np.random.default_rng(seed)
+    n = env.action_space.shape[0]
+    mask = np.r_[axes, np.zeros(n - 3)]
+    dz = []
+    for _ in range(round(seconds / u.dt)):
+        _, _, term, _, _ = env.step((rng.uniform(-1.0, 1.0, n) * mask).astype(np.float32))
+        dz.append(u.data.qpos[2] - (u.setpoint + u.setpoint_offset)[2])
+        if term:
+            break
+    env.close()
+    return len(dz), term, np.asarray(dz)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 11])
+@pytest.mark.parametrize("env_id", ["AeCoM/aerial-grasp-v0", "AeCoM/hover-bend-v0"])
+def test_random_setpoint_exploration_holds_altitude(env_id, seed):
+    """15 s of random x/y/z set-point offsets: no termination, within 0.3 m of the set point's
+    altitude (measured: at most 0.17 m over 12 seeds; the mixer that raised the collective to
+    make room for roll/pitch flew away, 3 m above the set point within 2 s, at ~2 m/s)."""
+    steps, term, dz = _explore(env_id, seed, axes=(1, 1, 1))
+    assert not term, f"terminated after {steps} steps, altitude error {dz[-1]:.2f} m"
+    assert np.abs(dz).max() < 0.3, f"altitude error up to {np.abs(dz).max():.3f} m"
+
+
+@pytest.mark.parametrize("env_id", ["AeCoM/aerial-grasp-v0", "AeCoM/hover-bend-v0"])
+def test_horizontal_exploration_does_not_bias_the_altitude(env_id):
+    """Random x/y offsets only (the reported repro): mean altitude error within 1.5 cm (measured
+    |mean| <= 4 mm, peak 9 cm). With the full-vector mass law the horizontal velocity error drove
+    the estimate up and held the UAV 7 cm high on average."""
+    steps, term, dz = _explore(env_id, 11, axes=(1, 1, 0))
+    assert not term and steps == 750
+    assert abs(dz.mean()) < 0.015, f"mean altitude error {dz.mean() * 1000:.1f} mm"
+    assert np.abs(dz).max() < 0.15
 
 
 def test_rate_law_cancels_the_gyroscopic_torque(params):
@@ -312,6 +443,14 @@ def test_non_finite_input_raises_naming_it(params, name, bad):
 
 
 def test_bad_shapes_and_dt_raise(params):
+    for bad in (
+        {"max_collective_boost": -1.0},
+        {"max_collective_boost": np.nan},
+        {"collective_floor": params.mass * params.gravity},
+        {"collective_floor": -1.0},
+    ):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            SlidingModeFlightController(params, **bad)
     ctrl = SlidingModeFlightController(params)
     q = np.array([1.0, 0, 0, 0])
     with pytest.raises(ValueError, match="quaternion"):

@@ -12,15 +12,35 @@ and ``w_e = w - w_d`` with ``w_d = 0`` (no rate feed-forward).
 
 Outer loop (position). With ``m p'' = U_act - m g e3`` and ``phi = g e3 + a_d - K_pos v_e``:
 
-    S_p = v_e + K_pos p_e,     U = m_hat phi - C_pos S_p,     m_hat' = -lambda_m S_p . phi
+    S_p = v_e + K_pos p_e,     U = m_hat phi - C_pos S_p,     m_hat' = -lambda_m S_z phi_z
 
-Lyapunov: ``m S_p' = U - m phi = (m_hat - m) phi - C_pos S_p``, so with ``V = m |S_p|^2 / 2 +
-(m_hat - m)^2 / (2 lambda_m)``, ``V' = -S_p^T C_pos S_p + (m_hat - m)(S_p . phi + m_hat'/lambda_m)
-= -S_p^T C_pos S_p <= 0``. ``S_p -> 0`` then gives ``p_e' = -K_pos p_e``. The estimate is
-projected (clipped) onto ``[m_min, m_max]``: at a bound the update is stopped only when it points
-outwards, and then the dropped term ``(m_hat - m) S_p . phi`` is <= 0 if the true mass lies
-inside the bounds, so the argument survives. A sagging UAV (``S_z < 0``, ``phi_z ~ g``)
-raises ``m_hat``: the mass estimate doubles as the integral action along z.
+(``S_z``, ``phi_z``: the vertical components). With ``U_act = U``, ``m S_p' = U - m phi = (m_hat -
+m) phi - C_pos S_p``, one equation per axis (``K_pos``, ``C_pos`` are diagonal). Vertical: ``V_z =
+m S_z^2 / 2 + (m_hat - m)^2 / (2 lambda_m)`` has ``V_z' = -c_z S_z^2 + (m_hat - m)(S_z phi_z +
+m_hat'/lambda_m) = -c_z S_z^2 <= 0``, so ``S_z``, ``m_hat`` stay bounded and ``S_z -> 0``
+(Barbalat, for smooth bounded references); then ``(m_hat - m) phi_z -> 0``, and ``phi_z ~ g`` near
+the set point (it cannot vanish while ``|a_d,z - k_z v_e,z| < g``), so ``m_hat -> m``: gravity is
+the persistent excitation. Horizontal: ``m S_xy' = -C_xy S_xy + (m_hat - m) phi_xy`` is an
+exponentially stable filter driven by ``(m_hat - m) phi_xy``, i.e. ISS: ``|S_xy|`` is ultimately
+bounded by ``max |m_hat - m| |phi_xy| / c_xy`` (the projection bounds ``m_hat - m``) and goes to 0
+with ``m_hat - m`` (cascade). ``S_p -> 0`` then gives ``p_e' = -K_pos p_e``.
+
+Given up against the full-vector law ``m_hat' = -lambda_m S_p . phi`` (one joint ``V``, ``V' =
+-S_p^T C_pos S_p``): the horizontal error no longer speeds up the estimate, and the xy convergence
+is by cascade rather than by a single Lyapunov function. Gained: ``S_xy . phi_xy = -k |v_e,xy|^2 +
+...`` has a negative mean whenever the horizontal velocity error is not zero, and outside the model
+(``U_act != U``: an attitude that lags a fast-changing ``U``, a saturated mixer) that error is not
+a mass error. With a set point that reverses every 20 ms (random exploration, env slew 0.5 m/s) it
+drove the full-vector estimate 20 to 50 % above the true mass (to ``m_max`` in some runs) within 15
+s and held the UAV 7 to 9 cm above its set point on average, 23 cm at most; vertical-only: mean
+within 4 mm for x/y set-point changes, +2.5 cm with z changes too (there ``-k_z v_e,z^2`` plays the
+same part in ``S_z phi_z``, much weaker against ``g S_z``).
+
+The estimate is projected (clipped) onto ``[m_min, m_max]``: at a bound the update is stopped only
+when it points outwards, and then the dropped term ``(m_hat - m) S_z phi_z`` is <= 0 if the true
+mass lies inside the bounds, so the argument survives. A sagging UAV (``S_z < 0``, ``phi_z ~ g``)
+raises ``m_hat``: the mass estimate doubles as the integral action along z (including the lift lost
+to tilt).
 
 Desired attitude. ``U`` is the desired thrust vector ``T R e3``. The tilt that turns ``e3`` onto
 ``u = U/|U|`` is ``[sigma_c, -u_y, u_x, 0] / ...``, i.e. ``sigma_c = sqrt(1/2 + U_z / (2|U|))``,
@@ -40,11 +60,28 @@ CTBR interface (``rates_to_thrusts``) is the same law with the commanded rate gi
 ``tau = w x (J w) - C_rate (w - w_cmd)``.
 
 Mixer. ``[T, tau_x, tau_y, tau_z] = A f`` with ``A`` built from the rotor positions (about the
-centre of mass) and yaw coefficients; ``f = A^-1 [T; tau]`` is precomputed. When this leaves
-``[f_min, f_max]`` priority goes roll/pitch, then collective, then yaw: roll/pitch torque is
-scaled down only if its thrust spread alone exceeds the rotor range, the collective is moved to the
-nearest value that fits that spread, and the yaw torque is clipped to what the remaining headroom
-allows.
+centre of mass) and yaw coefficients; ``f = A^-1 [T; tau]`` is precomputed. A world whose ``f``
+stays in ``[f_min, f_max]`` gets it exactly. Otherwise priority goes roll/pitch, then collective,
+then yaw, with the collective free to move down but only boundedly up: roll/pitch torque is scaled
+down (one factor, so its direction is kept) just enough that its thrust spread fits the rotor range
+and that no rotor has to go below its minimum with the collective at the ceiling
+``max(T_cmd + max_collective_boost, T_floor)``; the collective is then moved to the nearest value
+that fits the scaled spread, and the yaw torque is clipped to what the remaining headroom allows.
+``T_floor`` is ``collective_floor`` (default half the nominal weight, 8.5 N on AeCoM) or, if more,
+the least collective that keeps every rotor at its minimum or above (0 N on AeCoM). So the applied
+collective never exceeds ``max(T_cmd + max_collective_boost, T_floor)``, and ``T_floor`` is below
+the weight: saturation can slow a descent, never cause a climb.
+
+Why the bound: AeCoM hovers on 4.2 N of each rotor's 12 N. With an unbounded move (airmode, the
+old mixer) a roll/pitch demand wider than the 4.2 N below hover pushed the collective up, towards
+the 24 N mid-range, and while the attitude demand stays saturated (a set point that reverses
+faster than the attitude loop can follow) that is a steady extra thrust the altitude loop cannot
+take back: ~21 N applied for ~2 N commanded, a 2 m/s climb until fly-away. ``max_collective_boost =
+0`` (the default) is PX4's mixer with airmode off; a small positive boost is a limited airmode. The
+cost: near hover the roll/pitch authority is that of the 4.2 N below hover (2.7 N m) instead of
+the full range (3.8 N m). The floor is there for large attitude errors, where ``U . (R e3)`` and
+with it the command go to 0: without it (``collective_floor=0``) a 90 deg roll error lost 2.8 m of
+height and a 120 deg one did not recover; with it 0.5 m and 0.9 m (airmode: 0.3 m and 0.7 m).
 
 Every method takes unbatched inputs (``(3,)``) or a leading batch axis of N worlds (``(N, 3)``),
 without a Python loop over worlds; the mass estimate then has shape ``(N,)``.
@@ -229,6 +266,15 @@ class SlidingModeFlightController:
         max_tilt: rad, the largest tilt of the desired thrust vector from the vertical.
         initial_mass: kg, the mass estimate after construction and ``reset()`` (default
             ``params.mass``).
+        max_collective_boost: N, how far the mixer may raise the collective above the command to
+            make room for roll/pitch torque when a rotor would go below its minimum (0: never,
+            like PX4 with airmode off; more torque authority near hover, but each newton is a
+            climb the altitude loop must fight while the attitude demand saturates; ``inf``: the
+            unbounded "airmode" that let saturation fly the UAV away).
+        collective_floor: N, a collective the mixer may always raise to for roll/pitch room,
+            whatever the command (default half the nominal weight): attitude authority at low
+            or zero commanded thrust, as when the attitude error is large and ``U . (R e3)``
+            small. Must be below the weight, so that it cannot make the UAV climb.
     """
 
     def __init__(
@@ -244,6 +290,8 @@ class SlidingModeFlightController:
         mass_bounds: tuple[float, float] | None = None,
         max_tilt: float = 0.6,
         initial_mass: float | None = None,
+        max_collective_boost: float = 0.0,
+        collective_floor: float | None = None,
     ):
         self.params = params
         self.k_pos, self.c_pos = _gains(k_pos, "k_pos"), _gains(c_pos, "c_pos")
@@ -253,6 +301,13 @@ class SlidingModeFlightController:
             raise ValueError(f"adaptation_rate must be >= 0, got {adaptation_rate!r}")
         if not 0 < max_tilt < math.pi / 2:
             raise ValueError(f"max_tilt must be in (0, pi/2) rad, got {max_tilt!r}")
+        if not max_collective_boost >= 0:  # inf allowed: unbounded ("airmode")
+            raise ValueError(f"max_collective_boost must be >= 0 N, got {max_collective_boost!r}")
+        self.max_collective_boost = float(max_collective_boost)
+        floor = 0.5 * params.mass * params.gravity if collective_floor is None else collective_floor
+        if not (math.isfinite(floor) and 0 <= floor < params.mass * params.gravity):
+            raise ValueError(f"collective_floor must be in [0, weight) N, got {floor!r}")
+        self.collective_floor = float(floor)
         lo, hi = mass_bounds if mass_bounds is not None else (0.75 * params.mass, 1.5 * params.mass)
         if not 0 < lo <= hi:
             raise ValueError(f"mass_bounds must satisfy 0 < m_min <= m_max, got {(lo, hi)}")
@@ -285,7 +340,16 @@ class SlidingModeFlightController:
         self._f_lo = np.asarray(params.min_thrust, dtype=float)
         self._f_hi = np.asarray(params.max_thrust, dtype=float)
         self._lo_c, self._hi_c = self._f_lo / self._mix_c, self._f_hi / self._mix_c
-        self._span_c = float(np.min(self._hi_c - self._lo_c))
+        # The widest roll/pitch spread (in collective units) that fits every rotor's range at once.
+        self._span_c = float(self._hi_c.min() - self._lo_c.max())
+        if self._span_c <= 0:
+            raise ValueError("rotor thrust ranges too narrow to share a collective")
+        self._inv_span_c = 1.0 / self._span_c
+        # Terms of the mixer's roll/pitch limit: -room = -(ceiling - max lo_c), the ceiling being
+        # max(T_cmd + boost, T_floor) with T_floor = max(collective_floor, max lo_c).
+        lo_c_max = float(self._lo_c.max())
+        self._lo_boost = lo_c_max - self.max_collective_boost
+        self._neg_floor_room = min(lo_c_max - max(lo_c_max, self.collective_floor), -1e-12)
         self._yaw_up, self._yaw_abs = self._mix_y > 0, np.abs(self._mix_y)
         self._tan_tilt = math.tan(self.max_tilt)
         self._tan2_tilt = self._tan_tilt**2
@@ -380,7 +444,7 @@ class SlidingModeFlightController:
         lin = buf[:, 0:15] @ self._outer_map  # [a_d - K v_e, S_p, C_pos S_p]
         phi = lin[:, 0:3] + self._g_e3
         force = m_hat[:, None] * phi - lin[:, 6:9]
-        m_hat = m_hat - (dt * self.adaptation_rate) * ((lin[:, 3:6] * phi) @ _ONES3)
+        m_hat = m_hat - (dt * self.adaptation_rate) * (lin[:, 5] * phi[:, 2])  # vertical only
         self._m_hat = np.minimum(np.maximum(m_hat, self.mass_bounds[0]), self.mass_bounds[1])
 
         # Limit the tilt (and keep U_z > 0, where the attitude is defined). Skipped when no world
@@ -523,19 +587,27 @@ class SlidingModeFlightController:
 
     def _mix(self, collective: np.ndarray, torque: np.ndarray) -> np.ndarray:
         f_rp = torque[:, 0:2] @ self._mix_rp
-        f = collective[:, None] * self._mix_c + f_rp
-        f += torque[:, 2:3] * self._mix_y
-        if (f >= self._f_lo).all() and (f <= self._f_hi).all():
-            return f
-        # Saturated somewhere. For the worlds that are not, the steps below reduce to the same
-        # arithmetic as above (scale 1, unclipped collective and yaw), bit for bit.
-        # Roll/pitch first: scaled down only if their thrust spread alone exceeds the range.
-        g = f_rp / self._mix_c
-        spread = g.max(axis=1) - g.min(axis=1)
-        beta = np.minimum(1.0, self._span_c / np.maximum(spread, 1e-12))[:, None]
+        exact = collective[:, None] * self._mix_c + f_rp
+        exact += torque[:, 2:3] * self._mix_y
+        if (exact >= self._f_lo).all() and (exact <= self._f_hi).all():
+            return exact
+        # Saturated somewhere (worlds that fit keep their exact thrusts, see the end).
+        # Roll/pitch first, scaled by one factor beta <= 1 (along the commanded direction) to the
+        # largest value for which (a) their thrust spread fits the rotor range, beta spread <=
+        # span, and (b) the rotor they unload most stays at or above its minimum with the
+        # collective at the ceiling, beta (-min g) <= ceiling - max lo_c (exact when all rotors
+        # share one lo_c, as with min_thrust 0; else conservative, like span). Both are linear in
+        # beta, so beta = 1 / max(1, spread / span, -min g / room).
+        g = f_rp / self._mix_c  # rotor thrust from roll/pitch, in units of collective
+        g_min = g.min(axis=1)
+        spread = g.max(axis=1) - g_min
+        # -room = -(max(T_cmd + boost, T_floor) - max lo_c), at most -1e-12 (no 0 / 0).
+        neg_room = np.minimum(self._lo_boost - collective, self._neg_floor_room)
+        ratio = np.maximum(g_min / neg_room, spread * self._inv_span_c)
+        beta = (1.0 / np.maximum(ratio, 1.0))[:, None]
         f_rp = f_rp * beta
         g *= beta
-        # Collective: the value nearest the command that fits the roll/pitch spread.
+        # Collective: the value nearest the command that fits the scaled spread (at most ceiling).
         t_lo = (self._lo_c - g).max(axis=1)
         t_hi = (self._hi_c - g).min(axis=1)
         f = np.minimum(np.maximum(collective, t_lo), t_hi)[:, None] * self._mix_c + f_rp
@@ -545,4 +617,8 @@ class SlidingModeFlightController:
         neg = (np.where(self._yaw_up, down, up) / self._yaw_abs).min(axis=1)
         tau_z = np.minimum(np.maximum(torque[:, 2], -np.maximum(neg, 0.0)), np.maximum(pos, 0.0))
         f += tau_z[:, None] * self._mix_y
-        return np.minimum(np.maximum(f, self._f_lo), self._f_hi)
+        f = np.minimum(np.maximum(f, self._f_lo), self._f_hi)
+        if len(f) > 1:  # a batch: the worlds that fit get their exact thrusts
+            fits = ((exact >= self._f_lo) & (exact <= self._f_hi)).all(axis=1)
+            np.copyto(f, exact, where=fits[:, None])
+        return f
