@@ -31,7 +31,10 @@ from aecom_gym.model import Robot, load_model
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
 GROUND_CLEARANCE = 0.1  # m: UAV body below this height has crashed
 MAX_SETPOINT_DISTANCE = 3.0  # m: further than this from the set point is a fly-away
-SETPOINT_SPEED = 0.5  # m/s: slew limit of the set point in arm+setpoint mode, per axis
+# arm+setpoint: the set point's trajectory generator, per axis
+SETPOINT_SPEED = 0.5  # m/s
+SETPOINT_ACCEL = 2.0  # m/s^2
+SETPOINT_GAIN = 4.0  # 1/s, speed command per m of remaining offset
 
 
 class AecomEnv(gym.Env):
@@ -189,6 +192,7 @@ class AecomEnv(gym.Env):
         self.setpoint = d.qpos[0:3].copy() if ids.root_qpos is not None else np.zeros(3)
         self.setpoint_velocity = np.zeros(3)
         self.setpoint_offset = np.zeros(3)
+        self._offset_rate = np.zeros(3)
         self.time_in_episode = 0.0
         self._task_reset()
         mujoco.mj_forward(m, d)
@@ -242,16 +246,18 @@ class AecomEnv(gym.Env):
         self._servo_queue.append(self.actions.spool_goals(a))
         if self.has_gripper:
             d.ctrl[ids.gripper_actuator] = self.actions.gripper_opening(a)
-        offset_rate = np.zeros(3)
         if self.actions.mode == "arm+setpoint":
-            # like a flight stack's trajectory generator: the reference slews to the commanded
-            # offset at a bounded speed, and that speed is fed forward
-            max_step = SETPOINT_SPEED * self.dt
-            step = np.clip(self.actions.setpoint_offset(a) - self.setpoint_offset, -max_step,
-                           max_step)
-            self.setpoint_offset = self.setpoint_offset + step
-            offset_rate = step / self.dt
-        self._reference_velocity = self.setpoint_velocity + offset_rate
+            # like a flight stack's trajectory generator: the reference moves towards the
+            # commanded offset with bounded speed and acceleration, and its velocity is fed
+            # forward, so a policy flipping its command every step cannot demand flips of the
+            # UAV (per axis: v_des = clip(gain * error, +-speed), |dv/dt| <= accel)
+            error = self.actions.setpoint_offset(a) - self.setpoint_offset
+            v_des = np.clip(SETPOINT_GAIN * error, -SETPOINT_SPEED, SETPOINT_SPEED)
+            dv = np.clip(v_des - self._offset_rate, -SETPOINT_ACCEL * self.dt,
+                         SETPOINT_ACCEL * self.dt)
+            self._offset_rate = self._offset_rate + dv
+            self.setpoint_offset = self.setpoint_offset + self._offset_rate * self.dt
+        self._reference_velocity = self.setpoint_velocity + self._offset_rate
         return a
 
     def control_tick(self, a: np.ndarray) -> None:
