@@ -1,0 +1,462 @@
+"""Simulated AeCoM hardware: the pty servo bus and sensor board driven by the MuJoCo model.
+
+:class:`SimulatedAecomPlant` connects a :class:`~.sim_servo.SimulatedServoBus` (4 STS3032
+tendon servos) and a :class:`~.sim_board.SimulatedSensorBoard` to the AeCoM MuJoCo model, so
+the whole deploy path (``HardwareAeComEnv``, ``deploy``, ``calibrate``) runs end to end over the
+real protocols, with their quantisation (integer encoder steps, float32 board fields), framing,
+retries and timeouts included::
+
+    with SimulatedAecomPlant("AeCoM/hover-bend-v0", multi_turn=True) as plant:
+        plant.reset(seed=0)
+        env = HardwareAeComEnv("AeCoM/hover-bend-v0", plant.servo_port, plant.board_port,
+                               plant.uav_source(), plant.true_calibration(),
+                               clock=plant.clock(50), setpoint_sink=plant.set_uav_setpoint)
+
+**Time: lockstep.** The plant does not run on its own: the client's clock (``plant.clock(rate)``)
+advances the physics by one control period each time the control loop waits for its next tick,
+i.e. between the loop's SYNC_WRITE of goals and its SYNC_READ of feedback. Before it steps, the
+plant waits (up to ``sync_timeout_s``) until the simulated bus has processed that SYNC_WRITE,
+which has no reply to wait for. Lockstep makes tests deterministic up to thread scheduling and
+lets them run faster than real time; the protocol time itself (pty round trips) is real.
+
+**Each control period** (``advance(dt)``): the bus commands (goal, torque on/off, torque cap,
+speed limit) are read once (they change only when a frame arrives, i.e. between advances); then
+the spool actuators' set points move toward the goals, ``take-up = direction * (goal - zero) *
+2 pi r / 4096``, at the commanded speed (capped by the model's ``servo_max_speed``), updated as
+often as the sim env updates its own (``servo_update_hz``, default: once per flight-controller
+tick, so the servo model is the one a policy was trained with); a servo with torque off is
+passive (actuator gain 0, a friction of
+``ServoModel.backdrive_torque_nm / r`` holds it); the torque cap limits the actuator force to
+``cap / r``. In ``mount="free"`` the env's own sliding-mode flight controller holds the UAV at
+the set point (:meth:`set_uav_setpoint`), at the env's flight rate. After the physics, the
+present positions and speeds (encoder steps) and the tendon tensions (as the servo load) go back
+to the bus, the board gets the tip IMU attitude (in its level frame, rotated by ``imu_yaw`` from
+the world), gyro (the mean rate over the period: the IMU low-pass filter as the sim env
+models it), accelerometer and tendon tensions, and a snapshot of the UAV state (motion
+capture) and the ground truth is taken. The gripper follows the board's gripper PWM, the landing
+rods their PWM.
+
+Not modelled: the servos' acceleration limit (register 41) and the bus's own motion model (the
+MuJoCo actuator is the servo); the board's magnetometer stays constant.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from ..model import Robot, load_model
+from .board import PwmConfig
+from .calibration import Calibration
+from .sim_board import SimulatedSensorBoard
+from .sim_servo import ServoModel, SimulatedServoBus
+from .sts_codec import Instruction
+from .uav_state import UavState
+
+__all__ = ["LockstepClock", "PlantUavSource", "SimulatedAecomPlant"]
+
+#: default encoder reading at each just-taut zero: off-centre and different per servo, so a
+#: calibration that assumed 2048 would be caught
+DEFAULT_ZEROS = (1931, 2207, 1862, 2270)
+DEFAULT_DIRECTIONS = (1, -1, 1, -1)
+
+
+class SimulatedAecomPlant:
+    """The AeCoM MuJoCo model behind a simulated servo bus and sensor board (module docstring).
+
+    Args:
+        task_id: env ID whose model (and, in free flight, flight controller) to use; the
+            aerial-grasp task brings its table and object.
+        mount: ``"free"`` (flying, the env's flight controller holds the set point) or
+            ``"bench"`` (UAV welded at the hover pose, ``load_model(mount="bench")``).
+        servo_ids: bus IDs of the tendon servos, tendon 1 first.
+        zero_steps: encoder steps at which each tendon is just taut with the arm straight.
+        directions: +1 when increasing steps wind the tendon in.
+        multi_turn: start the servos in multi-turn mode (both angle limits 0); False is the
+            factory state, which the calibration switches.
+        imu_yaw: rad, yaw of the board's level frame in the world (the IMU fusion's heading is
+            its own; the calibration measures it).
+        task_kwargs: extra keyword arguments of the task env (e.g. ``target_period``).
+        sync_timeout_s: how long :meth:`advance` waits for the loop's SYNC_WRITE.
+        servo_update_hz: how often the simulated servos move their position set point toward
+            the goal (by at most the speed limit times the period). None: as the sim env does
+            (once per flight-controller tick, ``mount="free"``), so that a policy meets the
+            servo model it was trained with; 1000 updates every physics step (a smoother,
+            different servo model: see the parity numbers in ``docs/hardware.md``). Bench
+            mount default: every physics step.
+        pwm: gripper / landing-rod pulse widths (as the board client's).
+    """
+
+    def __init__(
+        self,
+        task_id: str = "AeCoM/hover-bend-v0",
+        *,
+        mount: str = "free",
+        servo_ids: Sequence[int] = (1, 2, 3, 4),
+        zero_steps: Sequence[int] = DEFAULT_ZEROS,
+        directions: Sequence[int] = DEFAULT_DIRECTIONS,
+        multi_turn: bool = False,
+        imu_yaw: float = 0.0,
+        task_kwargs: dict | None = None,
+        sync_timeout_s: float = 0.05,
+        servo_update_hz: float | None = None,
+        pwm: PwmConfig | None = None,
+    ):
+        if mount not in ("free", "bench"):
+            raise ValueError(f"mount must be 'free' or 'bench', got {mount!r}")
+        self.task_id, self.mount = task_id, mount
+        self.servo_ids = tuple(int(i) for i in servo_ids)
+        self.zero_steps = np.asarray(zero_steps, dtype=float)
+        self.directions = np.asarray(directions, dtype=float)
+        if not len(self.servo_ids) == self.zero_steps.size == self.directions.size == 4:
+            raise ValueError("the plant has 4 tendon servos: give 4 ids, zeros and directions")
+        self.sync_timeout_s = float(sync_timeout_s)
+        self.pwm = pwm or PwmConfig()
+        self.env = None
+        if mount == "free":
+            import gymnasium as gym
+
+            import aecom_gym  # noqa: F401 - registers the IDs
+
+            kwargs = {"sensor_noise": False, "domain_randomization": False, "action_mode": "arm",
+                      **(task_kwargs or {})}
+            self.env = gym.make(task_id, **kwargs).unwrapped
+            self.model, self.data, self.robot = self.env.model, self.env.data, self.env.robot
+            self.flight_period = self.env.substeps * self.env.timestep
+        else:
+            self.model = load_model(mount="bench")
+            self.data = mujoco.MjData(self.model)
+            self.robot = Robot(self.model)
+            self.flight_period = math.inf
+        m, p, ids = self.model, self.robot.params, self.robot.ids
+        self.timestep = float(m.opt.timestep)
+        self.steps_per_m = p.steps_per_rev / (2 * math.pi * p.spool_radius)
+        self.servo_model = ServoModel(spool_radius_m=p.spool_radius,
+                                      max_speed_steps_s=p.servo_max_speed * p.steps_per_rev
+                                      / (2 * math.pi))
+        q = np.array([math.cos(imu_yaw / 2), 0.0, 0.0, math.sin(imu_yaw / 2)])
+        self.imu_yaw_quat = q  # board level frame in the world
+        self._nominal_gain = m.actuator_gainprm[ids.servo_actuators, 0].copy()
+        self._nominal_bias = m.actuator_biasprm[ids.servo_actuators, :3].copy()
+        self._nominal_force = m.actuator_forcerange[ids.servo_actuators].copy()
+        self._nominal_friction = m.dof_frictionloss[ids.spool_dof].copy()
+        self._torque = np.ones(4, dtype=bool)
+        if servo_update_hz is None:
+            every = 1 if self.env is None else self.env.substeps
+        else:
+            every = max(1, round(1.0 / (servo_update_hz * self.timestep)))
+        self.servo_update_steps = int(every)
+        self.bus = SimulatedServoBus(self.servo_ids, realtime=False, motion_model=False,
+                                     model=self.servo_model)
+        self.board = SimulatedSensorBoard(realtime=False)
+        if multi_turn:
+            for i in self.servo_ids:
+                self.bus.write_register(i, "min_angle_limit", 0)
+                self.bus.write_register(i, "max_angle_limit", 0)
+        self._object_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")  # -1: none
+        self._lock = threading.Lock()
+        self._last_write = None
+        self.client = None  # the STSBus of the control loop, see LockstepClock.attach
+        self._client_base = (0, 0)  # (frames received, frames the client had sent) at attach
+        self.sync_timeouts = 0
+        self.physics_steps = 0
+        self.setpoint = np.zeros(3)
+        self.setpoint_velocity = np.zeros(3)
+        self.reset()
+
+    # --- lifetime -------------------------------------------------------------------------
+    def start(self) -> SimulatedAecomPlant:
+        self.bus.start()
+        self.board.start()
+        return self
+
+    def close(self) -> None:
+        self.bus.close()
+        self.board.close()
+        if self.env is not None:
+            self.env.close()
+
+    def __enter__(self) -> SimulatedAecomPlant:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def servo_port(self) -> str:
+        return self.bus.port
+
+    @property
+    def board_port(self) -> str:
+        return self.board.port
+
+    # --- state ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Physics to the start state (free: the task env's ``reset(seed)``, as in simulation;
+        bench: the hover keyframe); servos passive with their goals at the present position."""
+        m, d, ids = self.model, self.data, self.robot.ids
+        # the physics starts with the servos holding (as in simulation); the first advance
+        # applies the bus's torque state
+        self._torque = np.zeros(4, dtype=bool)
+        self._apply_torque_state(np.ones(4, dtype=bool))
+        if self.env is not None:
+            self.env.reset(seed=seed)
+            self.setpoint = self.env.setpoint.copy()
+        else:
+            mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+            mujoco.mj_forward(m, d)
+        self.setpoint_velocity = np.zeros(3)
+        self._servo_ctrl = d.ctrl[ids.servo_actuators].copy()
+        self._next_flight = 0.0
+        self._time = 0.0
+        self._k = 0
+        self._prev_tip_quat = None
+        self._publish(0.0)
+        for i, steps in zip(self.servo_ids, self._present_steps(), strict=True):
+            self.bus.write_register(i, "torque_enable", 0)
+            goal = round(steps)
+            if self.bus.read_register(i, "max_angle_limit") != 0:  # single-turn
+                goal %= 4096
+            self.bus.write_register(i, "goal_position", goal)
+        self._last_write = self.bus.requests[-1] if self.bus.requests else None
+
+    def set_uav_setpoint(self, position, velocity=None) -> None:
+        """Where the flight controller holds the UAV (m, world) and its feed-forward (m/s)."""
+        with self._lock:
+            self.setpoint = np.array(position, dtype=float).reshape(3)
+            self.setpoint_velocity = (np.zeros(3) if velocity is None
+                                      else np.array(velocity, dtype=float).reshape(3))
+
+    def clock(self, control_rate_hz: float = 50.0) -> LockstepClock:
+        """A clock for the control loop: each ``wait()`` advances the plant one period."""
+        return LockstepClock(self, 1.0 / control_rate_hz)
+
+    def uav_source(self) -> PlantUavSource:
+        """The UAV state (motion capture) of the simulated robot, as a UAV state source."""
+        return PlantUavSource(self)
+
+    def tip_position(self) -> np.ndarray:
+        """Ground-truth tip position (m, world) after the last advance."""
+        return self._truth["tip"].copy()
+
+    def object_position(self) -> np.ndarray:
+        """The aerial-grasp object's centre (m, world), the motion capture of the object."""
+        return self._truth["object"].copy()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since the last reset (s)."""
+        return self._time
+
+    def true_zero_steps(self) -> np.ndarray:
+        """Encoder steps at which each tendon is exactly taut with the arm straight.
+
+        Computed from the model: the spool take-up where the straight-arm tendon length equals
+        its rest length (the spring's dead band ends), converted with the plant's mounting.
+        """
+        m, ids = self.model, self.robot.ids
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+        d.qpos[ids.gimbal_qpos] = 0.0
+        d.qpos[ids.spool_qpos] = 0.0
+        mujoco.mj_forward(m, d)
+        # the tendon length grows one for one with the spool's take-up (the spool slides along
+        # the tendon's path), so the just-taut take-up is the rest length minus this length
+        take_up = m.tendon_lengthspring[ids.tendons, 1] - d.ten_length[ids.tendons]
+        return self.zero_steps + self.directions * take_up * self.steps_per_m
+
+    def true_calibration(self) -> Calibration:
+        """The exact calibration of this plant (what a perfect calibration run would find)."""
+        p = self.robot.params
+        return Calibration.from_zeros(
+            self.servo_ids, self.directions.astype(int).tolist(),
+            np.rint(self.true_zero_steps()).astype(int).tolist(), p.spool_range, p.spool_radius,
+            p.steps_per_rev, imu_reference_quat=tuple(self.imu_yaw_quat),
+            meta={"source": "SimulatedAecomPlant.true_calibration"})
+
+    # --- physics ----------------------------------------------------------------------------
+    def advance(self, seconds: float) -> None:
+        """Run the physics for ``seconds`` (whole physics steps) against the bus commands."""
+        self._await_goal_write()
+        n = max(1, int(round(seconds / self.timestep)))
+        m, d, ids, p = self.model, self.data, self.robot.ids, self.robot.params
+        cmds = self.bus.commands()
+        goals = np.array([cmds[i].goal for i in self.servo_ids], dtype=float)
+        torque = np.array([cmds[i].torque_enabled for i in self.servo_ids])
+        speed = np.array([cmds[i].max_speed_steps_s for i in self.servo_ids]) / self.steps_per_m
+        speed = np.minimum(speed, p.servo_max_speed * p.spool_radius)
+        cap = np.array([cmds[i].torque_limit_nm for i in self.servo_ids]) / p.spool_radius
+        target = self.directions * (goals - self.zero_steps) / self.steps_per_m
+        self._apply_torque_state(torque)
+        m.actuator_forcerange[ids.servo_actuators, 0] = np.maximum(-cap, self._nominal_force[:, 0])
+        m.actuator_forcerange[ids.servo_actuators, 1] = np.minimum(cap, self._nominal_force[:, 1])
+        self._apply_pwm()
+        max_move = speed * self.timestep * self.servo_update_steps
+        with self._lock:
+            setpoint, setpoint_velocity = self.setpoint.copy(), self.setpoint_velocity.copy()
+        for _ in range(n):
+            if self.env is not None and self._time + 1e-9 >= self._next_flight:
+                d.ctrl[ids.rotor_actuators] = self.env.flight(
+                    d.qpos[0:3], d.qvel[0:3], d.qpos[3:7], d.qvel[3:6], setpoint,
+                    setpoint_velocity, 0.0, 0.0, dt=self.flight_period)
+                self._next_flight += self.flight_period
+            # a passive servo's controller is off: its target follows the spool
+            if self._k % self.servo_update_steps == 0:
+                held = np.where(torque, self._servo_ctrl, d.qpos[ids.spool_qpos])
+                self._servo_ctrl = held + np.clip(target - held, -max_move, max_move)
+                d.ctrl[ids.servo_actuators] = self._servo_ctrl
+            self._k += 1
+            mujoco.mj_step(m, d)
+            self._time += self.timestep
+        self.physics_steps += n
+        self._publish(n * self.timestep)
+
+    def _await_goal_write(self) -> None:
+        """Wait until the simulated bus has processed what the loop sent before it waited.
+
+        SYNC_WRITE has no reply, so the loop cannot know when its goals arrived. With an
+        attached client (``LockstepClock.attach``) the plant waits until the bus has received
+        as many frames as the client has sent; without one, until a SYNC_WRITE newer than the
+        last one used has been processed. Either way at most ``sync_timeout_s``.
+        """
+        deadline = time.monotonic() + self.sync_timeout_s
+        stats = self.bus.stats
+        while True:
+            if self.client is not None:
+                received = stats.frames + stats.bad_checksums - self._client_base[0]
+                if received >= self.client.stats.transactions - self._client_base[1]:
+                    return
+            else:
+                last = self.bus.requests[-1] if self.bus.requests else None
+                if last is not None and last is not self._last_write and \
+                        last.code == Instruction.SYNC_WRITE:
+                    self._last_write = last
+                    return
+            if time.monotonic() > deadline:
+                self.sync_timeouts += 1
+                return
+            time.sleep(2e-5)
+
+    def _apply_torque_state(self, torque: np.ndarray) -> None:
+        if np.array_equal(torque, self._torque):
+            return
+        m, ids = self.model, self.robot.ids
+        on = torque.astype(float)
+        m.actuator_gainprm[ids.servo_actuators, 0] = self._nominal_gain * on
+        m.actuator_biasprm[ids.servo_actuators, :3] = self._nominal_bias * on[:, None]
+        friction = self.servo_model.backdrive_torque_nm / self.robot.params.spool_radius
+        m.dof_frictionloss[ids.spool_dof] = np.where(torque, self._nominal_friction, friction)
+        self._torque = torque.copy()
+
+    def _apply_pwm(self) -> None:
+        d, ids, c = self.data, self.robot.ids, self.pwm
+        pwm = self.board.pwm_us
+        lo, hi = self.robot.params.gripper_range
+        if pwm["gripper"]:
+            span_us = c.gripper_closed_us - c.gripper_open_us
+            closure = (pwm["gripper"] - c.gripper_open_us) / span_us
+            d.ctrl[ids.gripper_actuator] = hi - float(np.clip(closure, 0, 1)) * (hi - lo)
+        span = c.rod_standing_us - c.rod_flight_us
+        for k, name in enumerate(("rod_left", "rod_right")):
+            us = pwm[name]
+            if not us:
+                continue
+            if name == "rod_right" and c.rod_right_mirrored:
+                us = c.rod_flight_us + c.rod_standing_us - us
+            standing = float(np.clip((us - c.rod_flight_us) / span, 0.0, 1.0))
+            d.ctrl[ids.landing_actuators[k]] = math.pi * (1.0 - standing)
+
+    def _present_steps(self) -> np.ndarray:
+        return self.zero_steps + self.directions * (
+            self.data.qpos[self.robot.ids.spool_qpos] * self.steps_per_m)
+
+    def _publish(self, dt: float) -> None:
+        """Physics -> bus registers, board state, UAV and truth snapshots."""
+        d, rb, ids = self.data, self.robot, self.robot.ids
+        steps = self._present_steps()
+        speed = self.directions * d.qvel[ids.spool_dof] * self.steps_per_m
+        tension = rb.tensions(d)
+        for k, i in enumerate(self.servo_ids):
+            self.bus.set_present_position(i, float(steps[k]), float(speed[k]))
+            self.bus.set_external_load(i, float(tension[k]))
+        if dt > 0:
+            self.bus.step(dt)
+            self.board.step(dt)
+        q_imu, gyro, accel = rb.tip_imu(d)
+        if dt > 0 and self._prev_tip_quat is not None:
+            # the IMU's digital low-pass filter as the sim env models it: the mean rate over
+            # the period (an instantaneous sample would alias the arm's ringing)
+            mujoco.mju_subQuat(gyro, q_imu, self._prev_tip_quat)
+            gyro /= dt
+        self._prev_tip_quat = q_imu
+        q_level = _quat_mul(_quat_conj(self.imu_yaw_quat), q_imu)
+        self.board.set_state(quat=q_level, gyro=gyro, accel=accel, tensions=tension)
+        if ids.root_qpos is not None:
+            q_body, w_body, _ = rb.body_imu(d)
+            uav = (d.qpos[0:3].copy(), d.qvel[0:3].copy(), q_body, w_body)
+        else:
+            pos, R = rb.uav_pose(d)
+            q = np.empty(4)
+            mujoco.mju_mat2Quat(q, R.ravel())
+            uav = (pos, np.zeros(3), q, np.zeros(3))
+        obj = d.xpos[self._object_body].copy() if self._object_body >= 0 else np.full(3, np.nan)
+        with self._lock:
+            self._uav = uav
+            self._truth = {"tip": rb.tip_pose(d)[0], "object": obj, "tension": tension}
+
+
+class LockstepClock:
+    """The control loop's clock against a plant: ``wait()`` runs one control period of physics.
+
+    Same interface as :class:`aecom_gym.hardware.env.RealTimeClock`.
+    """
+
+    def __init__(self, plant: SimulatedAecomPlant, period_s: float):
+        self.plant, self.period_s = plant, float(period_s)
+
+    def attach(self, bus) -> None:
+        """Tell the plant which client (an ``STSBus``) drives its servo bus, so that each wait
+        starts only after every frame the client sent has been processed (exact lockstep)."""
+        stats = self.plant.bus.stats
+        self.plant._client_base = (stats.frames + stats.bad_checksums, bus.stats.transactions)
+        self.plant.client = bus
+
+    def start(self) -> None:
+        """Nothing to align: simulated time starts where the plant is."""
+
+    def wait(self) -> float:
+        """Advance the plant by one period; returns the overrun (always 0 s in lockstep)."""
+        self.plant.advance(self.period_s)
+        return 0.0
+
+
+class PlantUavSource:
+    """UAV state of a :class:`SimulatedAecomPlant` (a motion-capture stand-in)."""
+
+    def __init__(self, plant: SimulatedAecomPlant):
+        self.plant = plant
+
+    def read(self) -> UavState:
+        with self.plant._lock:
+            pos, vel, quat, rates = self.plant._uav
+        q = np.asarray(quat, float)
+        return UavState(pos.copy(), vel.copy(), q if q[0] >= 0 else -q, rates.copy(),
+                        time.monotonic())
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def _quat_mul(a, b) -> np.ndarray:
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+    return out
+
+
+def _quat_conj(q) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])

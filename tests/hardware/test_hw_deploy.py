@@ -1,0 +1,210 @@
+"""deploy: the whole path on the simulated robot, parity with the sim env, stops, log, timing."""
+
+from __future__ import annotations
+
+import json
+import statistics
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+serial = pytest.importorskip("serial")
+
+import aecom_gym  # noqa: E402, F401
+from aecom_gym.hardware import deploy  # noqa: E402
+from aecom_gym.hardware.deploy import TickLog, run_policy  # noqa: E402
+from aecom_gym.hardware.env import HardwareAeComEnv  # noqa: E402
+from aecom_gym.hardware.sim_plant import SimulatedAecomPlant  # noqa: E402
+
+baselines = pytest.importorskip("baselines")
+
+pytestmark = pytest.mark.timeout(120)
+PARITY_MM = 0.5  # RMS tip difference allowed between the sim env and deploy --simulate
+
+
+def read_log(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def sim_tip_trajectory(task, name, seed, steps, **task_kwargs):
+    env = gym.make(task, sensor_noise=False, domain_randomization=False, **task_kwargs)
+    ctrl = baselines.make_baseline(env, name)
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    tips = []
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        assert not terminated
+        tips.append(info["tip_pos_true"])
+    env.close()
+    return np.array(tips)
+
+
+@pytest.mark.parametrize(("task", "name", "calibrated"), [
+    ("AeCoM/hover-bend-v0", "smc+tension", False),  # also calibrates the simulated robot
+    ("AeCoM/circle-trace-v0", "smc+tip-smc", True),  # the UAV sways: set point forwarded
+])
+def test_deploy_simulate_matches_the_sim_env(tmp_path, task, name, calibrated):
+    seed, seconds = 7, 6.0  # hover-bend: 3 targets (2.5 s period), so later draws match too
+    steps = int(seconds * 50)
+    args = ["--baseline", name, "--env", task, "--simulate", "--seconds", str(seconds),
+            "--seed", str(seed), "--log", str(tmp_path / "run.jsonl")]
+    if calibrated:
+        with SimulatedAecomPlant(task) as plant:
+            plant.true_calibration().save(tmp_path / "calib.json")
+        args += ["--calibration", str(tmp_path / "calib.json")]
+    assert deploy.main(args) == 0
+    records = read_log(tmp_path / "run.jsonl")
+    assert [r["type"] for r in records[:2]] == ["header", "reset"]
+    assert records[-2]["type"] == "end" and records[-2]["reason"] == "finished"
+    assert records[-1] == {"type": "closed", "torque_off_failed": []}
+    ticks = [r for r in records if r["type"] == "tick"]
+    assert len(ticks) == steps
+    for key in ("command_steps", "clamped", "rate_limited", "tension", "obs", "action"):
+        assert key in ticks[0]
+    hw = np.array([t["sim_tip_pos"] for t in ticks])
+    sim = sim_tip_trajectory(task, name, seed, steps)
+    err_mm = 1e3 * np.linalg.norm(hw - sim, axis=1)
+    rms, peak = float(np.sqrt(np.mean(err_mm**2))), float(err_mm.max())
+    travel = 1e3 * float(np.max(np.linalg.norm(sim - sim[0], axis=1)))
+    print(f"\nparity {task} {name}: tip RMS difference {rms:.3f} mm, max {peak:.3f} mm over "
+          f"{steps} steps (tip travel {travel:.0f} mm)")
+    assert rms < PARITY_MM and travel > 20.0
+
+
+def test_deploy_simulate_aerial_grasp_lifts_the_object_like_the_sim(tmp_path):
+    """arm+setpoint on hardware: the grasp state machine's set-point offsets go to the flight
+    controller through the set-point sink; the gripper through the board's PWM."""
+    task, seed, steps = "AeCoM/aerial-grasp-v0", 0, 750
+    with SimulatedAecomPlant(task) as plant:
+        plant.true_calibration().save(tmp_path / "calib.json")
+    log = tmp_path / "run.jsonl"
+    assert deploy.main(["--baseline", "grasp-fsm", "--env", task, "--action-mode",
+                        "arm+setpoint", "--simulate", "--calibration", str(tmp_path / "calib.json"),
+                        "--seconds", str(steps / 50), "--seed", str(seed), "--log", str(log)]) == 0
+    ticks = [r for r in read_log(log) if r["type"] == "tick"]
+    env = gym.make(task, sensor_noise=False, domain_randomization=False)
+    ctrl = baselines.make_baseline(env, "grasp-fsm")
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    objects, success = [], False
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(ctrl(obs))
+        objects.append(info["object_position"])
+        success |= info["is_success"]
+    hw = np.array([t["sim_object_pos"] for t in ticks])
+    err_mm = 1e3 * np.linalg.norm(hw - np.array(objects), axis=1)
+    lift_mm = 1e3 * (hw[:, 2].max() - hw[0, 2])
+    print(f"\nparity aerial-grasp: object RMS difference {np.sqrt(np.mean(err_mm**2)):.3f} mm, "
+          f"lifted {lift_mm:.0f} mm (sim success: {success})")
+    assert success and lift_mm > 100 and np.sqrt(np.mean(err_mm**2)) < PARITY_MM
+
+
+def test_deploy_runs_a_learned_policy_with_the_same_features(tmp_path):
+    """A (randomly initialised) SB3 policy is sensitive to every observation field: the same
+    policy in the sim env and through deploy --simulate must give the same tip trajectory."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    task, seed, steps = "AeCoM/hover-bend-v0", 3, 100
+    sim = gym.make(task, sensor_noise=False, domain_randomization=False)
+    model = sb3.PPO("MlpPolicy", sim, n_steps=64, batch_size=64, seed=0, device="cpu")
+    run = tmp_path / "run"  # a train.py run folder (no observation normalisation)
+    run.mkdir()
+    model.save(run / "model.zip")
+    (run / "config.json").write_text(json.dumps({"algo": "ppo", "env": task, "name": "tiny"}))
+    calib = tmp_path / "calib.json"
+    with SimulatedAecomPlant(task) as plant:
+        plant.true_calibration().save(calib)
+    log = tmp_path / "run.jsonl"
+    assert deploy.main(["--model", str(run), "--env", task, "--simulate",
+                        "--calibration", str(calib), "--seconds", str(steps / 50), "--seed",
+                        str(seed), "--log", str(log)]) == 0
+    ticks = [r for r in read_log(log) if r["type"] == "tick"]
+    obs, _ = sim.reset(seed=seed)
+    sim_tips, sim_actions = [], []
+    for _ in range(steps):
+        action, _ = model.predict(obs, deterministic=True)
+        sim_actions.append(action)
+        obs, _, _, _, info = sim.step(action)
+        sim_tips.append(info["tip_pos_true"])
+    hw_tips = np.array([t["sim_tip_pos"] for t in ticks])
+    err_mm = 1e3 * np.linalg.norm(hw_tips - np.array(sim_tips), axis=1)
+    print(f"\nparity learned policy: tip RMS difference {np.sqrt(np.mean(err_mm**2)):.3f} mm")
+    assert np.sqrt(np.mean(err_mm**2)) < PARITY_MM
+    np.testing.assert_allclose(ticks[0]["action"], sim_actions[0], atol=1e-3)
+
+
+@pytest.fixture
+def plant_env():
+    with SimulatedAecomPlant("AeCoM/hover-bend-v0", multi_turn=True) as plant:
+        plant.reset(seed=0)
+        env = HardwareAeComEnv("AeCoM/hover-bend-v0", plant.servo_port, plant.board_port,
+                               plant.uav_source(), plant.true_calibration(),
+                               clock=plant.clock(50), setpoint_sink=plant.set_uav_setpoint,
+                               servo_timeout_s=0.05, board_timeout_s=0.05)
+        yield plant, env
+        env.close()
+
+
+class FailingPolicy:
+    """Holds the arm, then raises ``error`` at step ``at``."""
+
+    def __init__(self, env, at: int, error: BaseException):
+        self.hold = env.actions.tendon_action(np.full(4, 0.0007)).astype(np.float32)
+        self.at, self.error, self.calls = at, error, 0
+
+    def reset(self):
+        self.calls = 0
+
+    def __call__(self, obs):
+        self.calls += 1
+        if self.calls > self.at:
+            raise self.error
+        return self.hold
+
+
+@pytest.mark.parametrize("error", [RuntimeError("policy bug"), KeyboardInterrupt()])
+def test_exception_in_the_policy_turns_torque_off_and_keeps_the_log(tmp_path, plant_env, error):
+    plant, env = plant_env
+    path = tmp_path / "run.jsonl"
+    with TickLog(path) as log, pytest.raises(type(error)):
+        run_policy(env, FailingPolicy(env, 7, error), steps=50, log=log)
+    assert [plant.bus.read_register(i, "torque_enable") for i in plant.servo_ids] == [0] * 4
+    records = read_log(path)
+    assert sum(r["type"] == "tick" for r in records) == 7  # every tick before the failure
+    end = records[-1]
+    assert end["type"] == "end" and end["steps"] == 7
+    assert ("interrupted" if isinstance(error, KeyboardInterrupt) else "policy bug") in \
+        end["reason"]
+    assert end["stopped"] and end["torque_off_failed"] == []
+
+
+def test_control_tick_timing(plant_env):
+    """One tick = SYNC_WRITE + wait + SYNC_READ 56/15 + board sample + observation. Printed,
+    not asserted: the pty simulators share this machine's CPUs with the test."""
+    plant, env = plant_env
+    hold = env.actions.tendon_action(np.full(4, 0.0007)).astype(np.float32)
+    env.reset(seed=0)
+    timings = []
+    for _ in range(300):
+        _, _, terminated, _, info = env.step(hold)
+        assert not terminated
+        timings.append(info["timing_ms"])
+    med = {k: statistics.median(t[k] for t in timings) for k in timings[0]}
+    io = med["write"] + med["feedback"] + med["board"]
+    print(f"\ncontrol tick (median of 300): sync write {med['write']:.3f} ms, sync read 56/15 "
+          f"x4 {med['feedback']:.3f} ms, board sample {med['board']:.3f} ms -> protocol "
+          f"{io:.3f} ms; observation/info {med['rest']:.3f} ms; physics (lockstep wait, 20 "
+          f"MuJoCo steps) {med['wait']:.3f} ms; total {med['total']:.3f} ms")
+    assert all(np.isfinite(v) and v >= 0 for v in med.values())
+
+
+def test_deploy_command_line_errors(capsys):
+    with pytest.raises(SystemExit):
+        deploy.main(["--baseline", "smc+tension", "--env", "AeCoM/hover-bend-v0"])
+    assert "--servo-port" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        deploy.main(["--baseline", "x", "--model", "y", "--env", "AeCoM/hover-bend-v0"])
+    assert deploy.main(["--baseline", "no-such", "--env", "AeCoM/hover-bend-v0", "--simulate",
+                        "--calibration", "/nonexistent/calib.json"]) == 1
+    assert "calibrat" in capsys.readouterr().err
