@@ -114,7 +114,10 @@ def main(argv=None) -> int:
             clock, robot = RealTimeClock(1.0 / args.rate), Robot(load_model())
             source = MavlinkSource(args.mavlink) if args.mavlink else BenchMountSource()
             directions = args.directions or (1, 1, 1, 1)
-        with STSBus(servo_port) as bus, SensorBoard(board_port) as board:
+        # the simulators share the CPUs with this process: generous reply margins there
+        margin = 0.05 if args.simulate else None
+        with STSBus(servo_port, timeout_s=margin or 0.01) as bus, \
+                SensorBoard(board_port, timeout_s=margin or 0.02) as board:
             calib = calibrate_with(
                 bus, board, clock, robot, None if args.no_imu_alignment else source,
                 servo_ids=args.ids, directions=directions,

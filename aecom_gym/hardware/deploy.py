@@ -282,6 +282,7 @@ def main(argv=None) -> int:
             plant.reset(seed=args.seed)
             clock, sink = plant.clock(args.rate), plant.set_uav_setpoint
             objects = plant.object_position
+            timeouts = {"servo_timeout_s": 0.05, "board_timeout_s": 0.05}  # shared CPUs
 
             def truth():
                 out = {"sim_tip_pos": plant.tip_position(), "sim_time": plant.time_s}
@@ -294,12 +295,14 @@ def main(argv=None) -> int:
             source = (MavlinkSource(args.mavlink) if args.mavlink
                       else BenchMountSource(args.bench_position))
             clock = sink = None
+            timeouts = {}
             pos = args.object_position
             objects = (lambda: np.array(pos, float)) if pos is not None else None
         env = HardwareAeComEnv(args.env, servo_port, board_port, source, calibration,
                                action_mode=args.action_mode, safety=safety,
                                control_rate_hz=args.rate, task_kwargs=args.task_kwargs,
-                               clock=clock, setpoint_sink=sink, object_source=objects)
+                               clock=clock, setpoint_sink=sink, object_source=objects,
+                               **timeouts)
         policy = make_policy(args, env)
         with TickLog(log_path) as log:
             log.write({"type": "header", "env": args.env, "simulate": args.simulate,

@@ -294,3 +294,20 @@ def test_safety_filter_unit():
     assert r.command[0] == 55 and not r.tension_hold[0]
     with pytest.raises(ValueError):
         SafetyConfig(tension_release=40, tension_max=35)
+
+
+def test_real_time_clock_paces_and_reports_overruns():
+    import time
+
+    from aecom_gym.hardware.env import RealTimeClock
+
+    clock = RealTimeClock(0.01)
+    clock.start()
+    t0 = time.monotonic()
+    lates = [clock.wait() for _ in range(5)]
+    assert 0.045 <= time.monotonic() - t0 < 0.2 and max(lates) < 0.01
+    time.sleep(0.035)  # the loop ran long: the next wait reports it and re-aligns
+    assert clock.wait() > 0.02
+    t1 = time.monotonic()
+    clock.wait()
+    assert 0.005 <= time.monotonic() - t1 < 0.05
