@@ -335,11 +335,13 @@ class HardwareAeComEnv(gym.Env):
     def _halt(self, reason: str) -> None:
         if self._stopped is None or reason != "closed":
             self._stopped = reason
-        try:
-            self.torque_off_failed = torque_off(self.bus, self._ids,
-                                                self.safety.torque_off_retries)
-        except BaseException:  # noqa: BLE001 - a stop must never raise (e.g. Ctrl-C twice)
-            self.torque_off_failed = list(self._ids)
+        for _ in range(2):  # a second Ctrl-C while switching off: start over once
+            try:
+                self.torque_off_failed = torque_off(self.bus, self._ids,
+                                                    self.safety.torque_off_retries)
+                return
+            except BaseException:  # noqa: BLE001 - a stop must never raise
+                self.torque_off_failed = list(self._ids)
 
     def _reset(self, options: dict) -> tuple[np.ndarray, dict]:
         c = self.calibration
