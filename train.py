@@ -248,7 +248,9 @@ def main(argv=None) -> int:
 
     def _terminate(signum, frame):
         raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    # SIGINT explicitly too: a process started in the background of a script inherits SIGINT
+    # as ignored, and Ctrl-C / kill -INT must still save the model
+    previous = {sig: signal.signal(sig, _terminate) for sig in (signal.SIGINT, signal.SIGTERM)}
     t0 = time.perf_counter()
     start_steps = model.num_timesteps
     status = "failed"  # until learn() returns
@@ -269,7 +271,8 @@ def main(argv=None) -> int:
             {"env_steps": int(steps), "wall_s": round(wall, 1),
              "env_steps_per_s": round(steps / wall, 1) if wall > 0 else None})
         save_run(model, venv, run_dir, config, status)
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     print(f"{status}: {model.num_timesteps} steps, {steps / max(wall, 1e-9):.0f} env steps/s "
           f"({n_envs} envs, {wall:.0f} s); saved {run_dir}")
     if status == "finished" and args.compare_episodes > 0:

@@ -48,6 +48,8 @@ __all__ = [
     "pcc_tip_rotation",
     "pcc_tip_transform",
     "planar_segment_transform",
+    "quat_conjugate",
+    "quat_multiply",
     "quat_to_mat",
     "tendon_displacements",
     "tendon_jacobian",
@@ -480,6 +482,23 @@ def mat_to_quat(R: ArrayLike) -> Array:
     q = np.take_along_axis(four_qqT, k[..., None, None], axis=-2)[..., 0, :]
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> Array:
+    """Hamilton product ``a (x) b`` of (w, x, y, z) quaternions, shape ``(..., 4)``: the
+    rotation ``b`` followed by ``a`` (``R(a b) = R(a) R(b)``)."""
+    a, b = _shaped(a, "a", (4,)), _shaped(b, "b", (4,))
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
+                    axis=-1)
+
+
+def quat_conjugate(q: ArrayLike) -> Array:
+    """Conjugate ``(w, -x, -y, -z)``: the inverse rotation of a unit quaternion."""
+    q = _shaped(q, "q", (4,))
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def homogeneous(R: ArrayLike, p: ArrayLike) -> Array:

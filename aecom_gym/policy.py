@@ -78,13 +78,16 @@ class LearnedPolicy:
 
 
 def _guess_algo(zip_path: Path) -> str:
+    """The algorithm of a bare SB3 zip, from the module of its saved policy class."""
     import zipfile
 
     with zipfile.ZipFile(zip_path) as z:
         data = json.loads(z.read("data"))
-    policy = data.get("policy_class", {}).get(":serialized:", "")
-    text = json.dumps(data)
-    for algo in ALGOS:
-        if f"stable_baselines3.{algo}" in text or algo in policy.lower():
+    module = data.get("policy_class", {}).get("__module__", "")
+    for algo in ("sac", "td3"):  # their policies live in their own modules
+        if module.startswith(f"stable_baselines3.{algo}"):
             return algo
-    raise ValueError(f"cannot tell the algorithm of {zip_path}; pass a train.py run folder")
+    if module == "stable_baselines3.common.policies":  # ActorCriticPolicy: PPO (or A2C)
+        return "ppo"
+    raise ValueError(f"cannot tell the algorithm of {zip_path} (policy module {module!r}); "
+                     "pass a train.py run folder")

@@ -531,3 +531,15 @@ def test_scalar_fast_paths_equal_vectorised():
         np.testing.assert_allclose(kin.pcc_from_tendons_scalar(dl, 0.016),
                                    kin.pcc_from_tendons(dl, 0.016), rtol=1e-13, atol=1e-15)
     assert kin.pcc_from_tendons_scalar(np.zeros(4), 0.016) == (0.0, 0.0)
+
+
+def test_quat_multiply_matches_rotation_product():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 6, 4))
+    a /= np.linalg.norm(a, axis=-1, keepdims=True)
+    b /= np.linalg.norm(b, axis=-1, keepdims=True)
+    ab = kin.quat_multiply(a, b)
+    np.testing.assert_allclose(kin.quat_to_mat(ab), kin.quat_to_mat(a) @ kin.quat_to_mat(b),
+                               atol=1e-12)
+    ident = kin.quat_multiply(a, kin.quat_conjugate(a))
+    np.testing.assert_allclose(ident, np.tile([1.0, 0, 0, 0], (6, 1)), atol=1e-12)

@@ -107,3 +107,13 @@ def test_env_kwargs_parse_literals():
     assert train.parse_env_kwargs(["action_mode=rotors", "tip_mass=(0, 0.02)",
                                    "sensor_noise=False"]) == {
         "action_mode": "rotors", "tip_mass": (0, 0.02), "sensor_noise": False}
+
+
+def test_bare_zip_loads_with_its_algorithm(tmp_path):
+    assert train.main([*FAST, "--algo", "ppo", "--timesteps", "512", "--out", str(tmp_path)]) == 0
+    (run,) = tmp_path.iterdir()
+    bare = tmp_path / "bare.zip"
+    bare.write_bytes((run / "model.zip").read_bytes())
+    policy = LearnedPolicy(bare)
+    assert type(policy.model).__name__ == "PPO"
+    assert policy.predict(np.zeros(policy.observation_size, np.float32))[0].shape == (4,)

@@ -48,6 +48,13 @@ _EXPORTS = {
     "BenchMountSource": "uav_state",
     "MavlinkSource": "uav_state",
     "STEPS_PER_REV": "registers",
+    "HardwareAeComEnv": "env",
+    "SafetyConfig": "safety",
+    "SafetyFilter": "safety",
+    "SafetyStop": "safety",
+    "Calibration": "calibration",
+    "CalibrationConfig": "calibration",
+    "SimulatedAecomPlant": "sim_plant",
     "ServoErrorBit": "sts_codec",
     **{
         name: "errors"
@@ -74,6 +81,13 @@ _EXPORTS = {
 
 __all__ = [
     "BenchMountSource",
+    "Calibration",
+    "CalibrationConfig",
+    "HardwareAeComEnv",
+    "SafetyConfig",
+    "SafetyFilter",
+    "SafetyStop",
+    "SimulatedAecomPlant",
     "BoardCRCError",
     "BoardError",
     "BoardFault",

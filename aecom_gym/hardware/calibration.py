@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from aecom_gym.kinematics import quat_conjugate, quat_multiply
+
 from .safety import torque_off
 
 __all__ = [
@@ -418,24 +420,13 @@ def _fit_zero(x: np.ndarray, t: np.ndarray, low: float, high: float,
                              "residual_n": float("nan")}
 
 
-def _quat_mul(a, b) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-
-
-def _quat_conj(q) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 def _imu_reference(board, uav_source, imu_mount_quat, n: int) -> tuple[float, ...]:
     """q_ref with q_world_imu = q_ref * q_board, from the arm hanging straight."""
     acc = np.zeros(4)
     for _ in range(max(1, n)):
         q_board = np.asarray(board.read_sample().quat, float)
-        q_world = _quat_mul(uav_source.read().quat, imu_mount_quat)
-        q = _quat_mul(q_world, _quat_conj(q_board))
+        q_world = quat_multiply(uav_source.read().quat, imu_mount_quat)
+        q = quat_multiply(q_world, quat_conjugate(q_board))
         acc += q if q @ acc >= 0 else -q
     q = acc / np.linalg.norm(acc)
     return tuple(float(v) for v in (q if q[0] >= 0 else -q))

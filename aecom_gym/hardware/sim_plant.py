@@ -50,6 +50,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from aecom_gym.kinematics import quat_conjugate, quat_multiply
+
 from ..model import Robot, load_model
 from .board import PwmConfig
 from .calibration import Calibration
@@ -394,7 +396,7 @@ class SimulatedAecomPlant:
             mujoco.mju_subQuat(gyro, q_imu, self._prev_tip_quat)
             gyro /= dt
         self._prev_tip_quat = q_imu
-        q_level = _quat_mul(_quat_conj(self.imu_yaw_quat), q_imu)
+        q_level = quat_multiply(quat_conjugate(self.imu_yaw_quat), q_imu)
         self.board.set_state(quat=q_level, gyro=gyro, accel=accel, tensions=tension)
         if ids.root_qpos is not None:
             q_body, w_body, _ = rb.body_imu(d)
@@ -452,11 +454,3 @@ class PlantUavSource:
         """Nothing to release."""
 
 
-def _quat_mul(a, b) -> np.ndarray:
-    out = np.empty(4)
-    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
-    return out
-
-
-def _quat_conj(q) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
