@@ -37,6 +37,10 @@ class HoverBendEnv(AecomEnv):
     ``slack = -0.5 x fraction of slack tendons``; ``action_rate = -0.05 mean(da^2)``;
     ``hover = 0.2 exp(-(|p - p_set| / 0.1 m)^2)``.
 
+    **Flight controller**: in ``arm`` mode the built-in sliding-mode controller holds the UAV
+    within 1 cm RMS of its set point over a 10 s episode of random arm actions (measured
+    0.2 cm; ``tests/test_envs.py::test_flight_controller_holds_uav_while_arm_moves_randomly``).
+
     **Start state**: keyframe ``hover`` at 1 m, +-2 cm position and +-5 cm/s velocity noise,
     arm straight with 4.7 N pretension per tendon.
 
