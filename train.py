@@ -16,7 +16,6 @@ folder consistent; ``--resume`` picks it up.
 from __future__ import annotations
 
 import argparse
-import ast
 import csv
 import json
 import shlex
@@ -30,6 +29,7 @@ import numpy as np
 import yaml
 
 import aecom_gym
+from aecom_gym.cli import parse_key_values
 from aecom_gym.policy import ALGOS
 
 HYPERPARAMS = Path(__file__).resolve().parent / "baselines" / "hyperparams"
@@ -37,16 +37,7 @@ HYPERPARAMS = Path(__file__).resolve().parent / "baselines" / "hyperparams"
 
 def parse_env_kwargs(items: list[str]) -> dict:
     """``["action_mode=arm", "tip_mass=(0, 0.02)"]`` -> dict (values as Python literals)."""
-    out = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.isidentifier():
-            raise ValueError(f"malformed --env-kwargs entry {item!r}: expected key=value")
-        try:
-            out[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[key] = value  # a bare string such as action_mode=arm
-    return out
+    return parse_key_values(items, "--env-kwargs")
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict:
@@ -83,9 +74,9 @@ def parse_args(argv):
         p.error(f"unknown algo {args.algo!r}; allowed: {', '.join(ALGOS)}")
     try:
         args.env_kwargs = parse_env_kwargs(args.env_kwargs)
-        args.hyperparams = parse_env_kwargs(args.hyperparams)
+        args.hyperparams = parse_key_values(args.hyperparams, "--hyperparams")
     except ValueError as err:
-        p.error(str(err).replace("--env-kwargs entry", "KEY=VALUE entry"))
+        p.error(str(err))
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes"):
         value = getattr(args, name)
         if value is not None and value <= 0:

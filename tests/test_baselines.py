@@ -79,7 +79,8 @@ def test_rotor_smc_hovers_while_arm_bends():
 
 @pytest.mark.parametrize("axis", [0, 2])
 def test_rotor_smc_step_response(axis):
-    env = StepHoverBend(target_sequence=[(0.0, 0.0)], action_mode="rotors", domain_randomization=False)
+    env = StepHoverBend(target_sequence=[(0.0, 0.0)], action_mode="rotors",
+                        domain_randomization=False)
     env.jump = 0.5 * np.eye(3)[axis]
     ctrl = HoverController(env)
     infos = run(env, ctrl, seed=0, steps=400)

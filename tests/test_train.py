@@ -86,7 +86,8 @@ def test_ctrl_c_saves_model_and_resume_continues(tmp_path):
 @pytest.mark.parametrize("argv,message", [
     (["--env", "AeCoM/nope-v0"], "unknown env 'AeCoM/nope-v0'; allowed: AeCoM/hover-bend-v0"),
     (["--env", "AeCoM/hover-bend-v0", "--algo", "dqn"], "unknown algo 'dqn'; allowed: ppo"),
-    (["--env", "AeCoM/hover-bend-v0", "--env-kwargs", "action_mode"], "malformed KEY=VALUE"),
+    (["--env", "AeCoM/hover-bend-v0", "--env-kwargs", "action_mode"],
+     "malformed --env-kwargs entry"),
     (["--env", "AeCoM/hover-bend-v0", "--timesteps", "-5"], "--timesteps must be positive"),
     ([], "--env is required"),
 ])

@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from types import TracebackType
 
 from . import board_protocol as bp
+from ._closing import Closing
 from ._serial import open_port
 from .board_protocol import BoardSample, BoardVersion, Frame, MsgType
 from .errors import BoardCRCError, BoardNack, BoardStaleError, BoardTimeout, BoardVersionError
@@ -85,7 +85,7 @@ class BoardStats:
     clock_resets: int = 0
 
 
-class SensorBoard:
+class SensorBoard(Closing):
     """Client of the sensor board.
 
     Args:
@@ -147,16 +147,6 @@ class SensorBoard:
                 pass
         self._ser.close()
 
-    def __enter__(self) -> SensorBoard:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     # --- requests --------------------------------------------------------------------------
 

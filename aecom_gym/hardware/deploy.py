@@ -23,7 +23,6 @@ and an ``end`` record (reason, steps, torque-off result). Ctrl-C (or SIGTERM) st
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import datetime
 import json
@@ -38,6 +37,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from aecom_gym.cli import parse_key_values
 
 __all__ = ["TickLog", "main", "make_policy", "run_policy"]
 
@@ -173,19 +174,6 @@ def make_policy(args, env):
     return baselines.make_baseline(env, args.baseline)
 
 
-def _kv(items: list[str]) -> dict[str, Any]:
-    out = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.isidentifier():
-            raise ValueError(f"expected KEY=VALUE, got {item!r}")
-        try:
-            out[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[key] = value
-    return out
-
-
 def parse_args(argv=None):
     import aecom_gym
 
@@ -233,7 +221,7 @@ def parse_args(argv=None):
         if missing:
             p.error(f"{', '.join(missing)} required (or --simulate)")
     try:
-        args.task_kwargs = _kv(args.task_kwargs)
+        args.task_kwargs = parse_key_values(args.task_kwargs, "--task-kwargs")
     except ValueError as exc:
         p.error(str(exc))
     if args.seconds is not None and not args.seconds > 0:

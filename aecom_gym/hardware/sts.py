@@ -27,10 +27,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from types import TracebackType
 from typing import TypeVar
 
 from . import sts_codec as codec
+from ._closing import Closing
 from ._serial import open_port
 from ._sts_link import StatusLink
 from .errors import STSChecksumError, STSError, STSProtocolError, STSServoError, STSTimeout
@@ -73,7 +73,7 @@ class STSBusConfig:
         )
 
 
-class STSBus:
+class STSBus(Closing):
     """A FeeTech STS servo bus on a serial port.
 
     Args:
@@ -126,16 +126,6 @@ class STSBus:
     def is_open(self) -> bool:
         return bool(self._ser.is_open)
 
-    def __enter__(self) -> STSBus:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         return f"STSBus({self.port!r}, {self.baudrate})"

@@ -23,11 +23,11 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
+from ._closing import Closing
 from .errors import UavStateStale
 
 _C = TypeVar("_C", bound="_Closable")
@@ -114,20 +114,9 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-class _Closable:
+class _Closable(Closing):
     def close(self) -> None:
         """Release resources (idempotent)."""
-
-    def __enter__(self: _C) -> _C:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 class BenchMountSource(_Closable):
