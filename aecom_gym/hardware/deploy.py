@@ -249,10 +249,12 @@ def main(argv=None) -> int:
     log_path = args.log or Path(f"deploy_{args.env.split('/')[-1]}_{stamp}.jsonl")
     seconds = args.seconds or aecom_gym.ENV_IDS[args.env][1] / args.rate
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt("SIGTERM")
+    def on_signal(signum, frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
 
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    # SIGINT explicitly too: a process started in the background of a script inherits SIGINT
+    # as ignored, and Ctrl-C / kill -INT must still stop the robot safely
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     plant = env = source = None
     truth = None
     try:
@@ -317,7 +319,8 @@ def main(argv=None) -> int:
         print(f"deploy failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if env is not None:
             env.close()
         if source is not None and plant is None:
