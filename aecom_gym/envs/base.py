@@ -29,6 +29,7 @@ from aecom_gym.envs.observation import ArmEstimate, ArmGeometry, ObservationBuil
 from aecom_gym.model import Robot, load_model
 
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
+_COS_TILT_LIMIT = float(np.cos(TILT_LIMIT))
 GROUND_CLEARANCE = 0.1  # m: UAV body below this height has crashed
 MAX_SETPOINT_DISTANCE = 3.0  # m: further than this from the set point is a fly-away
 # arm+setpoint: the set point's trajectory generator, per axis
@@ -422,13 +423,13 @@ class AecomEnv(gym.Env):
 
     def _crashed(self) -> bool:
         d, ids = self.data, self.robot.ids
-        if np.max(self._tension) > self.robot.params.structural_load_limit:
+        if self._tension.max() > self.robot.params.structural_load_limit:
             return True
         if ids.root_qpos is None:
             return False
-        z_axis_z = d.xmat[ids.uav_body][8]
-        far = np.linalg.norm(d.qpos[0:3] - self.setpoint) > MAX_SETPOINT_DISTANCE
-        return bool(d.qpos[2] < GROUND_CLEARANCE or z_axis_z < np.cos(TILT_LIMIT) or far)
+        away = d.qpos[0:3] - self.setpoint
+        return bool(d.qpos[2] < GROUND_CLEARANCE or d.xmat[ids.uav_body][8] < _COS_TILT_LIMIT
+                    or away @ away > MAX_SETPOINT_DISTANCE**2)
 
     def _info(self, est: ArmEstimate | None, terms: dict[str, float], diverged: bool) -> dict:
         d, rb = self.data, self.robot
