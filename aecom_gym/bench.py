@@ -37,53 +37,82 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def raw_mj_step(steps: int, repeats: int) -> float:
-    """Seconds per mj_step in hover with noisy controls (MuJoCo testspeed's method)."""
+    """Seconds per mj_step in hover with noisy controls (MuJoCo testspeed's method): from the
+    hover keyframe, warm up, then time ``steps`` steps with small random control noise."""
     from aecom_gym.model import load_model
 
     model = load_model()
     data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
     rng = np.random.default_rng(0)
-    ctrl0 = data.ctrl.copy()
-    noise = rng.normal(0.0, 0.01, (steps, model.nu)) * (model.actuator_ctrlrange[:, 1]
-                                                         - model.actuator_ctrlrange[:, 0])
-    mujoco.mj_step(model, data, nstep=500)  # warm up
+    key = model.key("hover").id
+    span = model.actuator_ctrlrange[:, 1] - model.actuator_ctrlrange[:, 0]
+    noise = rng.normal(0.0, 0.002, (steps, model.nu)) * span
 
     def block():
+        mujoco.mj_resetDataKeyframe(model, data, key)
+        ctrl0 = data.ctrl.copy()
+        mujoco.mj_step(model, data, nstep=200)  # warm up
+        t = time.perf_counter()
         for k in range(steps):
             data.ctrl[:] = ctrl0 + noise[k]
             mujoco.mj_step(model, data)
+        return time.perf_counter() - t
 
-    return _median_time(block, repeats) / steps
+    return statistics.median(block() for _ in range(repeats)) / steps
 
 
 def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
-    """env.step against the mj_step calls of the same substeps, interleaved."""
+    """env.step against the same physics replayed alone: the env block records the controls
+    it applied, then a copy of its start state is stepped through exactly those controls."""
     env = gym.make(env_id, action_mode=mode).unwrapped
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0])).astype(np.float32)
+    actions = _flying_actions(env, steps)
     twin = mujoco.MjData(env.model)
+    ctrls = np.empty((steps, env.flight_ticks, env.model.nu))
 
     def env_block():
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
+        mujoco.mj_copyData(twin, env.model, env.data)
+        t = time.perf_counter()
+        for k, a in enumerate(actions):
+            a = env.begin_step(a)
+            for j in range(env.flight_ticks):
+                env.control_tick(a)
+                ctrls[k, j] = env.data.ctrl
+                mujoco.mj_step(env.model, env.data, nstep=env.substeps)
+            _, _, term, trunc, _ = env.end_step(a)
+        elapsed = time.perf_counter() - t
+        env.reset()
+        return elapsed
 
     def physics_block():
-        mujoco.mj_copyData(twin, env.model, env.data)
-        for _ in range(steps):
-            mujoco.mj_step(env.model, twin, nstep=env.frame_skip)
+        t = time.perf_counter()
+        for k in range(steps):
+            for j in range(env.flight_ticks):
+                twin.ctrl[:] = ctrls[k, j]
+                mujoco.mj_step(env.model, twin, nstep=env.substeps)
+        return time.perf_counter() - t
 
     env_t, phys_t = [], []
     for _ in range(repeats):
-        env_t.append(_median_time(env_block, 1) / steps)
-        phys_t.append(_median_time(physics_block, 1) / steps)
+        env_t.append(env_block() / steps)
+        phys_t.append(physics_block() / steps)
     step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
     return {"env": env_id, "mode": mode, "step_us": 1e6 * step_s, "physics_us": 1e6 * phys_s,
             "ratio": step_s / phys_s, "overhead_us": 1e6 * (step_s - phys_s),
             "rtf": env.dt / step_s}
+
+
+def _flying_actions(env, steps: int) -> np.ndarray:
+    """Random tendon commands; the UAV channels near hover, so every mode keeps flying."""
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0]))
+    hover = env.robot.hover_thrust() / env.actions.max_thrust
+    if env.actions.mode == "rotors":
+        a[:, :4] = 2 * hover - 1 + rng.normal(0, 0.01, (steps, 4))
+    elif env.actions.mode == "ctbr":
+        a[:, 0] = hover / 2 - 1 + rng.normal(0, 0.01, steps)
+        a[:, 1:4] = rng.normal(0, 0.02, (steps, 3))
+    return a.astype(np.float32)
 
 
 def construction_and_reset(repeats: int) -> dict:
@@ -168,10 +197,10 @@ def run(quick: bool) -> str:
               f"| reset | {c['reset_ms']:.2f} ms |", ""]
 
     rates = {n: vector_rate(n, max(steps // n, 10), repeats) for n in (1, 2, 8)}
-    lines += ["| native vector env (hover-bend) | env steps/s | per world | vs 1 world |",
-              "|---|---|---|---|"]
+    lines += ["| native vector env (hover-bend) | env steps/s, all worlds | us per world-step "
+              "| vs 1 world |", "|---|---|---|---|"]
     for n, rate in rates.items():
-        lines.append(f"| {n} world{'s' if n > 1 else ''} | {rate:,.0f} | {rate / n:,.0f} | "
+        lines.append(f"| {n} world{'s' if n > 1 else ''} | {rate:,.0f} | {1e6 / rate:,.0f} | "
                      f"{rate / rates[1]:.2f}x |")
     lines.append("")
 
