@@ -57,26 +57,19 @@ class StatusLink:
 
     def take(self, n: int, deadline: float, what: str) -> bytes:
         """Exactly ``n`` bytes from the local buffer and the port, before ``deadline``."""
+        buf = self.peek(n, deadline, what)
+        out = bytes(buf[:n])
+        del buf[:n]
+        return out
+
+    def peek(self, n: int, deadline: float, what: str = "a status frame") -> bytearray:
+        """The local buffer, filled from the port to at least ``n`` bytes before ``deadline``."""
         buf = self._rx
         while len(buf) < n:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 self.stats.timeouts += 1
                 raise STSTimeout(f"timed out waiting for {what} ({len(buf)}/{n} bytes)")
-            self.ser.timeout = remaining
-            chunk = self.ser.read(max(n - len(buf), self.ser.in_waiting))
-            buf += chunk
-        out = bytes(buf[:n])
-        del buf[:n]
-        return out
-
-    def peek(self, n: int, deadline: float) -> bytearray:
-        buf = self._rx
-        while len(buf) < n:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self.stats.timeouts += 1
-                raise STSTimeout(f"timed out waiting for a status frame ({len(buf)} bytes)")
             self.ser.timeout = remaining
             buf += self.ser.read(max(n - len(buf), self.ser.in_waiting))
         return buf
