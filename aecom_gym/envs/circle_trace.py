@@ -74,7 +74,7 @@ class CircleTraceEnv(AecomEnv):
         reach = kin.pcc_tip_position(alphas, 0.0, p.arm_length)
         alpha = alphas[np.argmin(np.abs(reach[:, 0] - self.radius))]
         depth = kin.pcc_tip_position(alpha, 0.0, p.arm_length)[2]
-        base = self.robot.mount_transform()[:3, 3]
+        base = self.observer.geometry.T_U_Sb[:3, 3]
         return base - np.array([0.0, 0.0, depth])
 
     def _task_reset(self) -> None:

@@ -86,7 +86,6 @@ class ArmEstimate:
     tip_base_imu_pcc: np.ndarray  # (3,) m, arm base frame
     tip_world_imu_pcc: np.ndarray  # (3,) m, world
     tip_world_tendon_pcc: np.ndarray  # (3,) m, world
-    T_W_Sb: np.ndarray  # (4, 4) arm base in the world (from the UAV state estimate)
 
 
 def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
@@ -152,8 +151,6 @@ class ObservationBuilder:
                                                    g.routing_radius)
         p_imu = kin.pcc_tip_position_scalar(a_imu, b_imu, g.arm_length)
         p_ten = kin.pcc_tip_position_scalar(a_ten, b_ten, g.arm_length)
-        T_W_Sb = np.eye(4)
-        T_W_Sb[:3, :3], T_W_Sb[:3, 3] = R_W_Sb, p_W_Sb
         return ArmEstimate(
             pcc_tendon=np.array([a_ten * math.cos(b_ten), a_ten * math.sin(b_ten)]),
             pcc_imu=np.array([a_imu * math.cos(b_imu), a_imu * math.sin(b_imu)]),
@@ -161,7 +158,6 @@ class ObservationBuilder:
             tip_base_imu_pcc=p_imu,
             tip_world_imu_pcc=R_W_Sb @ p_imu + p_W_Sb,
             tip_world_tendon_pcc=R_W_Sb @ p_ten + p_W_Sb,
-            T_W_Sb=T_W_Sb,
         )
 
     def build(self, r: Readings, est: ArmEstimate, setpoint: np.ndarray, task: np.ndarray,
