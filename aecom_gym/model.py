@@ -95,19 +95,24 @@ def _compiled(tip_mass: float, mount: str, scene: bool) -> mujoco.MjModel:
     return build_spec(tip_mass, mount=mount, scene=scene).compile()
 
 
+PAYLOAD_RADIUS = 0.01  # m: the tip payload is a 20 mm sphere under the palm
+
+
+def payload_inertia(mass: float) -> float:
+    """Principal inertia (kg m^2) of the tip payload: a solid sphere of ``mass`` kg."""
+    return 0.4 * mass * PAYLOAD_RADIUS**2
+
+
 def _add_payload(spec: mujoco.MjSpec, mass: float) -> None:
-    # A 20 mm steel-like sphere under the palm; its inertia is that of a solid sphere of this mass.
-    radius = 0.01
     gripper = spec.body("gripper")
     body = gripper.add_body(name="payload", pos=spec.site("payload").pos.copy())
     body.mass = mass
-    inertia = 0.4 * mass * radius**2
-    body.inertia = [inertia, inertia, inertia]
+    body.inertia = [payload_inertia(mass)] * 3
     body.explicitinertial = True
     body.add_geom(
         name="payload_visual",
         type=mujoco.mjtGeom.mjGEOM_SPHERE,
-        size=[radius, 0, 0],
+        size=[PAYLOAD_RADIUS, 0, 0],
         rgba=[0.8, 0.2, 0.2, 1.0 if mass > 0 else 0.0],
         contype=0,
         conaffinity=0,

@@ -26,7 +26,7 @@ from aecom_gym.envs.config import (
     resolve,
 )
 from aecom_gym.envs.observation import ArmEstimate, ArmGeometry, ObservationBuilder, Readings
-from aecom_gym.model import Robot, load_model
+from aecom_gym.model import Robot, load_model, payload_inertia
 
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
 _COS_TILT_LIMIT = float(np.cos(TILT_LIMIT))
@@ -501,7 +501,7 @@ def _noise_scale(n: SensorNoise, dt: float) -> np.ndarray:
 
 def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:
     m.body_mass[body] = mass
-    m.body_inertia[body] = 0.4 * mass * 0.01**2
+    m.body_inertia[body] = payload_inertia(mass)
 
 
 def _mass_range(tip_mass) -> tuple[float, float]:
