@@ -73,13 +73,13 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
     def env_block():
         mujoco.mj_copyData(twin, env.model, env.data)
         t = time.perf_counter()
-        for k, a in enumerate(actions):
-            a = env.begin_step(a)
+        for k, action in enumerate(actions):  # env.step, with its controls recorded
+            a = env.begin_step(env.actions.validate(action)[None])
             for j in range(env.flight_ticks):
                 env.control_tick(a)
                 ctrls[k, j] = env.data.ctrl
-                mujoco.mj_step(env.model, env.data, nstep=env.substeps)
-            _, _, term, trunc, _ = env.end_step(a)
+                env.step_physics()
+            env.end_step(a)
         elapsed = time.perf_counter() - t
         env.reset()
         return elapsed
@@ -141,32 +141,44 @@ def vector_rate(num_envs: int, steps: int, repeats: int) -> float:
     return rate
 
 
-def ppo_throughput(env_id: str, timesteps: int) -> dict:
-    """PPO env steps/s on one env, and the share of wall time spent inside env.step."""
-    from stable_baselines3 import PPO
+def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
+    """PPO env steps/s, and the share of wall time spent stepping the env(s).
 
-    env = _TimedEnv(gym.make(env_id))
-    model = PPO("MlpPolicy", env, n_steps=1024, batch_size=256, n_epochs=10, seed=0,
+    One env: the plain ``gym.make`` env. Several: AeCoM's native vector env through
+    ``aecom_gym.sb3.SB3VecEnv``, and any other ID in SB3's ``DummyVecEnv`` (its usual vector env).
+    """
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
+
+    from aecom_gym.sb3 import SB3VecEnv
+
+    class TimedVecEnv(VecEnvWrapper):
+        """Accumulates the wall time spent stepping the wrapped vector env."""
+
+        seconds = 0.0
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            t = time.perf_counter()
+            out = self.venv.step_wait()
+            self.seconds += time.perf_counter() - t
+            return out
+
+    if num_envs > 1 and env_id.startswith("AeCoM/"):
+        venv = SB3VecEnv(env_id, num_envs=num_envs)
+    else:
+        venv = DummyVecEnv([lambda: gym.make(env_id)] * num_envs)
+    venv = TimedVecEnv(venv)
+    model = PPO("MlpPolicy", venv, n_steps=1024 // num_envs, batch_size=256, n_epochs=10, seed=0,
                 device="cpu", verbose=0)
     t = time.perf_counter()
     model.learn(timesteps)
     wall = time.perf_counter() - t
+    venv.close()
     return {"env": env_id, "steps_per_s": model.num_timesteps / wall,
-            "env_share": env.seconds / wall}
-
-
-class _TimedEnv(gym.Wrapper):
-    """Accumulates the wall time spent in ``step``."""
-
-    def __init__(self, env):
-        super().__init__(env)
-        self.seconds = 0.0
-
-    def step(self, action):
-        t = time.perf_counter()
-        out = self.env.step(action)
-        self.seconds += time.perf_counter() - t
-        return out
+            "env_share": venv.seconds / wall}
 
 
 def run(quick: bool) -> str:
@@ -205,19 +217,22 @@ def run(quick: bool) -> str:
     lines.append("")
 
     ppo_steps = 2048 if quick else 20480
-    ours = ppo_throughput("AeCoM/hover-bend-v0", ppo_steps)
-    try:
-        hopper = ppo_throughput("Hopper-v5", ppo_steps)
-    except Exception as err:  # gymnasium's MuJoCo envs missing: say so in the table
-        hopper = {"env": f"Hopper-v5 (unavailable: {type(err).__name__})",
-                  "steps_per_s": float("nan"), "env_share": float("nan")}
-    lines += ["| PPO, 1 env, same settings | env steps/s | env share of wall time |",
-              "|---|---|---|"]
-    for r in (ours, hopper):
-        lines.append(f"| {r['env']} | {r['steps_per_s']:,.0f} | {100 * r['env_share']:.0f} % |")
-    ratio = ours["steps_per_s"] / hopper["steps_per_s"]
-    lines.append(f"| ratio hover-bend / Hopper-v5 | {ratio:.2f}"
-                 " | |")
+    for n in (1, 8):
+        ours = ppo_throughput("AeCoM/hover-bend-v0", ppo_steps, n)
+        try:
+            hopper = ppo_throughput("Hopper-v5", ppo_steps, n)
+        except Exception as err:  # gymnasium's MuJoCo envs missing: say so in the table
+            hopper = {"env": f"Hopper-v5 (unavailable: {type(err).__name__})",
+                      "steps_per_s": float("nan"), "env_share": float("nan")}
+        kind = ("1 env" if n == 1 else
+                f"{n} envs (AeCoM: native vector env; Hopper: DummyVecEnv)")
+        lines += [f"| PPO, {kind}, same settings | env steps/s | env share of wall time |",
+                  "|---|---|---|"]
+        for r in (ours, hopper):
+            lines.append(f"| {r['env']} | {r['steps_per_s']:,.0f} | "
+                         f"{100 * r['env_share']:.0f} % |")
+        ratio = ours["steps_per_s"] / hopper["steps_per_s"]
+        lines += [f"| ratio hover-bend / Hopper-v5 | {ratio:.2f} | |", ""]
     return "\n".join(lines)
 
 

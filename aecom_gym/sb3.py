@@ -61,16 +61,16 @@ class SB3VecEnv(VecEnv):
     def close(self) -> None:
         self.venv.close()
 
+    # The worlds share one env object (``self.venv.env``): an attribute is the env's, the same
+    # for every index, and setting one sets it for all worlds.
     def get_attr(self, attr_name, indices=None):
-        return [getattr(self.venv.envs[i], attr_name) for i in self._indices(indices)]
+        return [getattr(self.venv.env, attr_name) for _ in self._indices(indices)]
 
     def set_attr(self, attr_name, value, indices=None) -> None:
-        for i in self._indices(indices):
-            setattr(self.venv.envs[i], attr_name, value)
+        setattr(self.venv.env, attr_name, value)
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
-                for i in self._indices(indices)]
+        raise NotImplementedError("the worlds share one env: call methods on venv.env directly")
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         return [False for _ in self._indices(indices)]

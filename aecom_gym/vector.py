@@ -1,34 +1,33 @@
-"""The native vector env: N AeCoM worlds whose physics steps on MuJoCo's own threads.
+"""The native vector env: N AeCoM worlds in one env, physics on MuJoCo's own threads.
 
     envs = gym.make_vec("AeCoM/hover-bend-v0", num_envs=8, vectorization_mode="vector_entry_point")
 
-Each world is a full single env (its own randomised model, noise, flight controller and task
-state). A control step runs, for every world, the env's own ``begin_step`` and
-``control_tick``, then steps all worlds' physics at once with ``mujoco.batch.Batch`` (C++ thread
-pool, GIL released; bit-identical to ``mj_step`` on each world), copies each world's MjData
-back, and runs the env's own ``end_step``. So the results equal N single envs stepped with the
-same seeds and actions, bit for bit, by construction (``tests/test_vector.py`` checks it).
+It holds one task env built with ``num_worlds=N``: every world has its own randomised model,
+noise generator, flight-controller state and task state, all as rows of (N, ...) arrays. A
+control step runs the env's ``begin_step`` and ``control_tick`` for all worlds at once in numpy
+(flight controller included), steps all worlds' physics together with ``mujoco.batch`` (a C++
+thread pool, GIL released, bit-identical to ``mj_step``), then ``end_step`` computes sensors,
+observations, rewards and infos of all worlds at once. A single ``gym.make`` env runs the same
+code with one world, and every operation is elementwise or a reduction within a world's row, so
+each world equals a single env stepped with the same seed and actions, bit for bit
+(``tests/test_vector.py`` checks it, autoresets included).
 
 Autoreset follows Gymnasium's ``NEXT_STEP`` semantics by default: after a world's episode ends,
 its next ``step`` resets it and returns the first observation with reward 0 and
-``terminated = truncated = False``, ignoring that step's action. ``autoreset_mode=SAME_STEP``
-resets within the ending step and puts ``final_obs`` / ``final_info`` in ``info`` (what
-Stable-Baselines3 expects; see ``aecom_gym.sb3``).
+``terminated = truncated = False``, ignoring that step's action (the world's physics does not
+step, and the Python state the batched step wrote for it is put back). ``autoreset_mode=
+SAME_STEP`` resets within the ending step and puts ``final_obs`` / ``final_info`` in ``info``
+(what Stable-Baselines3 expects; see ``aecom_gym.sb3``).
 """
 
 from __future__ import annotations
 
-import os
-
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from mujoco.batch import Batch
-
-# the mjSTATE_INTEGRATION fields an env writes on reset, copied into the batch's state rows
-_STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied",
-                 "xfrc_applied", "eq_active")
 
 
 class AecomVectorEnv(VectorEnv):
@@ -41,115 +40,108 @@ class AecomVectorEnv(VectorEnv):
         nthread: MuJoCo threads (default: min(num_envs, CPU count)).
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``.
         **kwargs: the env's own arguments (``action_mode``, ``sensor_noise``, ...).
+
+    Attributes:
+        env: the task env of ``num_envs`` worlds (its per-world state is (N, ...) arrays).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, env_id: str, num_envs: int = 1, max_episode_steps: int | None = None,
                  nthread: int | None = None, autoreset_mode=AutoresetMode.NEXT_STEP, **kwargs):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode)
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP")
         spec = gym.spec(env_id)
-        self.envs = [gym.make(env_id, **kwargs).unwrapped for _ in range(num_envs)]
+        if kwargs.get("render_mode") == "human":
+            raise ValueError("the vector env renders world 0 as rgb_array only")
+        env_cls = load_env_creator(spec.entry_point)
+        self.env = env_cls(**{**spec.kwargs, **kwargs}, num_worlds=int(num_envs),
+                           num_threads=nthread)
         self.max_episode_steps = max_episode_steps or spec.max_episode_steps
         self.num_envs = num_envs
-        self.metadata = {**self.envs[0].metadata, "autoreset_mode": mode}
-        self.render_mode = self.envs[0].render_mode
+        self.metadata = {**self.env.metadata, "autoreset_mode": mode}
+        self.render_mode = self.env.render_mode
         self.spec = spec
-        self.single_observation_space = self.envs[0].observation_space
-        self.single_action_space = self.envs[0].action_space
+        self.single_observation_space = self.env.observation_space
+        self.single_action_space = self.env.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-
-        threads = nthread or min(num_envs, os.cpu_count() or 1)
-        self.batch = Batch(self.envs[0].model, nsim=num_envs, nthread=threads, persistent=True)
-        self.batch.set_models([env.model for env in self.envs])
-        self._rows = {name: self.batch.bind(name) for name in _STATE_FIELDS}
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(num_envs, dtype=bool)
 
     # ----------------------------------------------------------------------------- gym API
     def reset(self, *, seed=None, options=None):
-        seeds = _seeds(seed, self.num_envs)
-        obs, infos = [], {}
-        for i, env in enumerate(self.envs):
-            o, info = env.reset(seed=seeds[i], options=options)
-            obs.append(o)
-            infos = self._add_info(infos, info, i)
-        self._load_all()
+        env = self.env
+        for i, s in enumerate(_seeds(seed, self.num_envs)):
+            if s is not None or env._rngs[i] is None:  # as gym.Env.reset(seed=s) seeds
+                env._rngs[i], _ = seeding.np_random(s)
+        obs, info = env.reset_worlds(np.arange(self.num_envs))
         self._steps[:] = 0
         self._needs_reset[:] = False
-        return np.stack(obs), infos
+        return obs, _with_masks(info, np.ones(self.num_envs, dtype=bool))
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape}, "
-                             f"got {actions.shape}")
-        n = self.num_envs
-        obs = np.empty(self.observation_space.shape, np.float32)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
-        infos: dict = {}
-
-        resetting = np.flatnonzero(self._needs_reset)
-        for i in resetting:  # NEXT_STEP: this step only resets the world
-            obs[i], info = self.envs[i].reset()
-            infos = self._add_info(infos, info, i)
-            self._steps[i] = 0
+        env, n = self.env, self.num_envs
+        a = env.actions.validate(actions, num_worlds=n)
+        resetting = np.flatnonzero(self._needs_reset)  # NEXT_STEP: these worlds only reset
         if len(resetting):
-            self._load(resetting)
-        active = np.flatnonzero(~self._needs_reset)
-        self._needs_reset[:] = False
+            reset_obs, reset_info = env.reset_worlds(resetting)
+            saved = env.save_worlds(resetting)
+            self._steps[resetting] = 0
+        stepping = np.flatnonzero(~self._needs_reset)
 
-        a = {i: self.envs[i].begin_step(actions[i]) for i in active}
-        env0 = self.envs[0]
-        for _ in range(env0.flight_ticks):
-            for i in active:
-                self.envs[i].control_tick(a[i])
-                self._rows["ctrl"][i] = self.envs[i].data.ctrl
-            self.batch.step(ids=active, nstep=env0.substeps)
-            for i in active:
-                self.batch.get_data(int(i), self.envs[i].data)
-        for i in active:
-            o, r, term, trunc, info = self.envs[i].end_step(a[i])
-            self._steps[i] += 1
-            trunc = trunc or self._steps[i] >= self.max_episode_steps
-            obs[i], rewards[i], terminated[i], truncated[i] = o, r, term, trunc
-            if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and (term or trunc):
-                info = {**info, "final_obs": o, "final_info": dict(info)}
-                obs[i], reset_info = self.envs[i].reset()
-                info.update({k: v for k, v in reset_info.items() if k not in info})
-                self._steps[i] = 0
-                self._load([i])
-            infos = self._add_info(infos, info, i)
+        a = env.begin_step(a)
+        for _ in range(env.flight_ticks):
+            env.control_tick(a)
+            env.step_physics(stepping)
+        obs, rewards, terminated, info = env.end_step(a)
+        self._steps[stepping] += 1
+        truncated = self._steps >= self.max_episode_steps
+        stepped = ~self._needs_reset
+        infos = _with_masks(info, stepped)
+        if len(resetting):  # the worlds that reset: their reset results, their state put back
+            env.restore_worlds(resetting, saved)
+            obs[resetting], rewards[resetting] = reset_obs, 0.0
+            terminated[resetting] = truncated[resetting] = False
+            for k, v in reset_info.items():
+                infos[k][resetting] = v
+                infos[f"_{k}"][resetting] = True
+
+        done = terminated | truncated
         if self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP:
-            self._needs_reset = terminated | truncated
+            self._needs_reset = done
+        elif done.any():  # SAME_STEP: reset now, and report the episode's end in the info
+            ended = np.flatnonzero(done)
+            infos["final_obs"] = np.empty(n, dtype=object)  # one observation per ended world
+            for i in ended:
+                infos["final_obs"][i] = obs[i].copy()
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = {k: v.copy() for k, v in infos.items()
+                                   if not k.startswith("final")}
+            infos["_final_info"] = done.copy()
+            obs[ended], reset_info = env.reset_worlds(ended)
+            for k, v in reset_info.items():
+                infos[k][ended] = v
+            self._steps[ended] = 0
         return obs, rewards, terminated, truncated, infos
 
     def render(self):
-        return self.envs[0].render() if self.render_mode == "rgb_array" else None
+        return self.env.render() if self.render_mode == "rgb_array" else None
 
     def close_extras(self, **kwargs):
-        for env in self.envs:
-            env.close()
+        self.env.close()
 
-    # ----------------------------------------------------------------------------- internals
-    def _load(self, ids) -> None:
-        """Copy the worlds' fresh MjData state (after an env reset) into the batch rows."""
-        for i in ids:
-            data = self.envs[i].data
-            for name, row in self._rows.items():
-                row[i] = getattr(data, name)
-        # a reset re-randomises the world's model in place: let the batch read it again
-        self.batch.set_models([env.model for env in self.envs])
 
-    def _load_all(self) -> None:
-        self._load(range(self.num_envs))
+def _with_masks(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
+    """Gymnasium's vector info layout: each key's (N, ...) array and its ``_key`` world mask."""
+    out = {}
+    for k, v in info.items():
+        out[k] = v
+        out[f"_{k}"] = mask.copy()
+    return out
 
 
 def _seeds(seed, n: int) -> list:

@@ -129,7 +129,7 @@ def bending(res: Results, out: Path, quick: bool) -> None:
         for si, seed in enumerate(seeds):
             rows = rollout(env, ctrl, seed, steps, lambda e, o, i: {
                 "err": i["tip_orientation_error_deg"], "slack_events": i["slack_events"],
-                "alpha_true": _true_features(e), "target": e.target_features.copy()})
+                "alpha_true": _true_features(e), "target": e.target_features[0].copy()})
             err = np.array([r["err"] for r in rows])
             per_target[si] = err[: n_per * len(targets)].reshape(len(targets), n_per)[
                 :, -n_settle:].mean(axis=1)
@@ -210,7 +210,7 @@ def _reach_floor(env) -> float:
     """Distance (m) from the reference to the PCC surface reachable from the true arm base."""
     u = env.unwrapped
     pb, Rb = u.robot.arm_base_pose(u.data)
-    p_t = Rb.T @ (u.target - pb)
+    p_t = Rb.T @ (u.target[0] - pb)
     L = u.robot.params.arm_length
 
     def p(f):

@@ -57,9 +57,9 @@ class StepHoverBend(HoverBendEnv):
 
     jump = np.zeros(3)
 
-    def _task_reset(self):
-        super()._task_reset()
-        self.setpoint = self.setpoint + self.jump
+    def _task_reset(self, w, data, rng):
+        super()._task_reset(w, data, rng)
+        self.setpoint[w] += self.jump
 
 
 # ----------------------------------------------------------------------------- UAV

@@ -114,7 +114,7 @@ def test_reward_is_sum_of_terms_and_layout_tiles(env_id):
         assert len(terms) >= 2
         assert r == pytest.approx(sum(terms), abs=1e-12)
         np.testing.assert_array_equal(obs[layout["previous_action"]],
-                                      env.unwrapped.previous_action.astype(np.float32))
+                                      env.unwrapped.previous_action[0].astype(np.float32))
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -53,8 +53,8 @@ def test_fixed_target_env_cycles_its_targets():
     obs, _ = env.reset(seed=0)
     seen = []
     for _ in range(20):
-        obs, *_ = env.step(env.previous_action.astype(np.float32))
-        seen.append((env.target_alpha, env.target_beta))
+        obs, *_ = env.step(env.previous_action[0].astype(np.float32))
+        seen.append((env.target_alpha[0], env.target_beta[0]))
     assert seen[0] == targets[0] and seen[5] == targets[1] and seen[10] == targets[0]
     target = obs[env.obs_layout["target"]]
     np.testing.assert_allclose(target, [0.25 * np.pi * np.cos(np.pi / 2), 0.25 * np.pi],

@@ -343,7 +343,7 @@ def _explore(env_id, seed, axes, seconds=15.0):
     dz = []
     for _ in range(round(seconds / u.dt)):
         _, _, term, _, _ = env.step((rng.uniform(-1.0, 1.0, n) * mask).astype(np.float32))
-        dz.append(u.data.qpos[2] - (u.setpoint + u.setpoint_offset)[2])
+        dz.append(u.data.qpos[2] - (u.setpoint + u.setpoint_offset)[0, 2])
         if term:
             break
     env.close()

@@ -127,7 +127,6 @@ _CROSS = _bilinear(
 # U -> [U_z, -U_y, U_x]: adding |U| to the first entry gives the unnormalised tilt quaternion.
 _TILT = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]).T
 _HALF_YAW_SHIFT = np.array([0.0, 0.5 * np.pi])  # cos(psi/2 - pi/2) = sin(psi/2)
-_ONES3, _ONES4 = np.ones(3), np.ones(4)  # row sums as matrix products (cheaper for small N)
 # (argument name, first column, width) in the input buffer:
 # [p (0:3), v (3:6), p_d (6:9), v_d (9:12), a_d (12:15), q (15:19), w (19:22), yaw (22)].
 _INPUTS = (
@@ -223,6 +222,13 @@ class FlightParams:
         """A (4, 4): ``[T, tau_x, tau_y, tau_z] = A f`` for rotor thrusts f (N)."""
         x, y = self.rotor_positions[:, 0], self.rotor_positions[:, 1]
         return np.stack([np.ones(4), y, -x, self.yaw_coefficients])
+
+
+def _rows(x: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``x @ matrix`` for a batch of rows, computed row by row in a fixed order: BLAS picks its
+    kernel by batch size (gemv for one row), so ``@`` would make a world's thrusts depend, in the
+    last bits, on how many worlds share the call."""
+    return np.einsum("nk,kj->nj", x, matrix)
 
 
 def _gains(value, name: str) -> np.ndarray:
@@ -441,7 +447,7 @@ class SlidingModeFlightController:
             )
 
         # Outer loop: sliding surface, force command, projected mass adaptation.
-        lin = buf[:, 0:15] @ self._outer_map  # [a_d - K v_e, S_p, C_pos S_p]
+        lin = _rows(buf[:, 0:15], self._outer_map)  # [a_d - K v_e, S_p, C_pos S_p]
         phi = lin[:, 0:3] + self._g_e3
         force = m_hat[:, None] * phi - lin[:, 6:9]
         m_hat = m_hat - (dt * self.adaptation_rate) * (lin[:, 5] * phi[:, 2])  # vertical only
@@ -458,17 +464,17 @@ class SlidingModeFlightController:
             force[:, 0:2] *= scale[:, None]
             force[:, 2] = u_z
             f2 = force * force
-        norm_u = np.sqrt(f2 @ _ONES3)
+        norm_u = np.sqrt(f2.sum(axis=1))
 
         # Attitude set point q_d = q_tilt (x) q_yaw with q_tilt ~ [|U| + U_z, -U_y, U_x, 0], and
         # the error q_e = q_d* (x) q, normalised once at the end (|q_d* (x) q| = |q_d| |q|).
-        tilt = force @ _TILT
+        tilt = _rows(force, _TILT)
         tilt[:, 0] += norm_u
         yaw = np.cos(buf[:, 22:23] * 0.5 - _HALF_YAW_SHIFT)  # [cos(psi/2), sin(psi/2)]
-        q_d = (tilt[:, :, None] * yaw[:, None, :]).reshape(n, 6) @ _TILT_YAW
-        q_e = (q_d[:, :, None] * buf[:, None, 15:19]).reshape(n, 16) @ _QUAT_CONJ_MUL
+        q_d = _rows((tilt[:, :, None] * yaw[:, None, :]).reshape(n, 6), _TILT_YAW)
+        q_e = _rows((q_d[:, :, None] * buf[:, None, 15:19]).reshape(n, 16), _QUAT_CONJ_MUL)
         q_e2 = q_e * q_e
-        norm2 = q_e2 @ _ONES4
+        norm2 = q_e2.sum(axis=1)
         q_e_vec = q_e[:, 1:4] * np.copysign(1.0 / np.sqrt(norm2), q_e[:, 0])[:, None]
 
         # Collective U . (R e3) = |U| (R_d e3) . (R_d R_e e3) = |U| (1 - 2 (x_e^2 + y_e^2)).
@@ -476,7 +482,7 @@ class SlidingModeFlightController:
 
         # Inner loop: tau = w x (J w) - C_q (w + K_q q_e_vec).
         w = buf[:, 19:22]
-        torque = (w[:, :, None] * w[:, None, :]).reshape(n, 9) @ self._gyro_map
+        torque = _rows((w[:, :, None] * w[:, None, :]).reshape(n, 9), self._gyro_map)
         torque -= self.c_q * w + self._ck_q * q_e_vec
         thrusts = self._mix(collective, torque)
         return thrusts if self._batched else thrusts[0]
@@ -501,7 +507,7 @@ class SlidingModeFlightController:
         w = np.atleast_2d(w)
         n = max(w.shape[0], np.atleast_2d(rates_cmd).shape[0], collective.size)
         w = np.broadcast_to(w, (n, 3))
-        torque = (w[:, :, None] * w[:, None, :]).reshape(n, 9) @ self._gyro_map
+        torque = _rows((w[:, :, None] * w[:, None, :]).reshape(n, 9), self._gyro_map)
         torque -= self.c_rate * (w - rates_cmd)
         thrusts = self._mix(np.broadcast_to(collective, (n,)), torque)
         return thrusts if batched else thrusts[0]
@@ -586,7 +592,7 @@ class SlidingModeFlightController:
         return buf
 
     def _mix(self, collective: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        f_rp = torque[:, 0:2] @ self._mix_rp
+        f_rp = _rows(torque[:, 0:2], self._mix_rp)
         exact = collective[:, None] * self._mix_c + f_rp
         exact += torque[:, 2:3] * self._mix_y
         if (exact >= self._f_lo).all() and (exact <= self._f_hi).all():

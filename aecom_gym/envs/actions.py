@@ -15,6 +15,8 @@ ctbr          4: collective thrust, body rates p, q, r         [0, 4 max thrust]
 Tendon channel i maps linearly to the servo goal of spool i: -1 -> the spool range's low end
 (paid out), +1 -> its high end (pulled in); 0 is the calibration zero (tendon just taut with the
 arm straight). Gripper: -1 closed, +1 fully open.
+
+Every map takes one action ``(dim,)`` or a batch of worlds' actions ``(N, dim)``.
 """
 
 from __future__ import annotations
@@ -62,39 +64,48 @@ class ActionMap:
     def spool_goals(self, a: np.ndarray) -> np.ndarray:
         """Tendon channels -> servo goals as take-up length (m)."""
         lo, hi = self.spool_range
-        return lo + (a[self.tendon_slice] + 1.0) * (0.5 * (hi - lo))
+        return lo + (a[..., self.tendon_slice] + 1.0) * (0.5 * (hi - lo))
 
     def tendon_action(self, take_up: np.ndarray) -> np.ndarray:
         """Inverse of ``spool_goals``: take-up lengths (m) -> tendon channels (clipped)."""
         lo, hi = self.spool_range
         return np.clip(2.0 * (np.asarray(take_up) - lo) / (hi - lo) - 1.0, -1.0, 1.0)
 
-    def gripper_opening(self, a: np.ndarray) -> float:
+    def gripper_opening(self, a: np.ndarray) -> np.ndarray:
+        """Gripper channel -> finger opening (m), one per action."""
         lo, hi = self.gripper_range
-        return float(lo + (a[-1] + 1.0) * 0.5 * (hi - lo))
+        return lo + (a[..., -1] + 1.0) * 0.5 * (hi - lo)
 
     def setpoint_offset(self, a: np.ndarray) -> np.ndarray:
-        return self.setpoint_range * a[:3]
+        return self.setpoint_range * a[..., :3]
 
     def rotor_thrusts(self, a: np.ndarray) -> np.ndarray:
-        return (a[:4] + 1.0) * (0.5 * self.max_thrust)
+        return (a[..., :4] + 1.0) * (0.5 * self.max_thrust)
 
-    def ctbr(self, a: np.ndarray) -> tuple[float, np.ndarray]:
-        """(collective thrust N, body-rate command rad/s (3,))."""
-        collective = (a[0] + 1.0) * (2.0 * self.max_thrust)
-        return float(collective), a[1:4] * np.asarray(self.rate_limit)
+    def ctbr(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(collective thrust N, body-rate command rad/s (..., 3))."""
+        collective = (a[..., 0] + 1.0) * (2.0 * self.max_thrust)
+        return collective, a[..., 1:4] * np.asarray(self.rate_limit)
 
-    def validate(self, action) -> np.ndarray:
+    def validate(self, action, num_worlds: int | None = None) -> np.ndarray:
         """Check shape and finiteness, then clip to [-1, 1] (out-of-range values are clipped).
 
+        Args:
+            action: ``(dim,)``, or ``(num_worlds, dim)`` when ``num_worlds`` is given.
+
         Raises:
-            ValueError: wrong shape, or NaN/inf entries.
+            ValueError: wrong shape, or NaN/inf entries (naming the world in a batch).
         """
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (self.dim,):
-            raise ValueError(
-                f"action must have shape ({self.dim},) in mode {self.mode!r}, got {a.shape}"
-            )
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+        shape = (self.dim,) if num_worlds is None else (num_worlds, self.dim)
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape} in mode {self.mode!r}, "
+                             f"got {a.shape}")
+        finite = np.isfinite(a)
+        if not finite.all():
+            if num_worlds is None:
+                raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+            bad = int(np.flatnonzero(~finite.all(axis=1))[0])
+            raise ValueError(f"action of world {bad} must be finite (no NaN or inf), "
+                             f"got {a[bad].tolist()}")
         return np.clip(a, -1.0, 1.0)

@@ -1,15 +1,16 @@
 """The thin base env: model, timing, actions, flight controller, sensors, episode end, render.
 
 A task (one small file each) subclasses ``AecomEnv`` and supplies its reset, target, reward,
-success and extra observation fields. See ``hover_bend.py`` for the smallest one.
+success and extra observation fields, each over a leading axis of worlds. See ``hover_bend.py``
+for the smallest one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
-import math
 import os
-from collections import deque
+from operator import attrgetter
 from typing import Any
 
 import gymnasium as gym
@@ -26,6 +27,8 @@ from aecom_gym.envs.config import (
     resolve,
 )
 from aecom_gym.envs.observation import ArmEstimate, ArmGeometry, ObservationBuilder, Readings
+from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
+from aecom_gym.envs.sensing import NOISE, NOISE_DIM, mean_rate, noise_scale, rotate_quat
 from aecom_gym.model import Robot, load_model, payload_inertia
 
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
@@ -40,6 +43,14 @@ SETPOINT_GAIN = 4.0  # 1/s, speed command per m of remaining offset
 
 class AecomEnv(gym.Env):
     """Base of the AeCoM envs (see the task classes for the spec sheets).
+
+    An env simulates ``num_worlds`` worlds at once. ``gym.make`` builds one, and ``reset`` /
+    ``step`` are the one-world Gymnasium API; the native vector env (``aecom_gym.vector``)
+    builds N and drives the world-batched methods ``reset_worlds``, ``begin_step``,
+    ``control_tick``, ``step_physics`` and ``end_step`` directly. Every piece of per-step state
+    has a leading world axis (``env.setpoint`` is ``(N, 3)``), and the per-step code is numpy
+    across worlds, never a loop over them (the loops left are one random draw per world from
+    its own generator, which keeps each world's stream that of a single env).
 
     Args:
         action_mode: one of ``"arm"``, ``"arm+setpoint"``, ``"rotors"``, ``"ctbr"``
@@ -56,6 +67,8 @@ class AecomEnv(gym.Env):
         gimbal_stiffness: override of the gimbal spring stiffness (N m/rad), None = the model's.
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
         render_size: (height, width) of ``rgb_array`` frames in pixels.
+        num_worlds: worlds simulated together (the vector env's; ``gym.make`` gives 1).
+        num_threads: physics threads for several worlds (default: min(worlds, CPUs)).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
@@ -64,6 +77,15 @@ class AecomEnv(gym.Env):
     task_fields: tuple[tuple[str, int, float], ...] = ()
     #: whether the task adds a gripper channel to the action
     has_gripper = False
+    #: the task's per-world state: attributes (dotted paths) with a leading world axis, which
+    #: ``save_worlds`` copies
+    task_state: tuple[str, ...] = ()
+    #: the base env's per-world state
+    base_state = ("setpoint", "setpoint_velocity", "setpoint_offset", "_offset_rate",
+                  "_reference_velocity", "time_in_episode", "_servo_goal", "_servo_queue",
+                  "_servo_delay", "_gyro_bias", "previous_action", "_action_change",
+                  "_warnings0", "slack_time", "slack_events", "_tension", "_was_slack",
+                  "_prev_tip_quat", "_has_prev_tip", "_last_obs", "tip_mass", "_tendon_k")
 
     def __init__(
         self,
@@ -77,6 +99,8 @@ class AecomEnv(gym.Env):
         gimbal_stiffness: float | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
+        num_worlds: int = 1,
+        num_threads: int | None = None,
         **unknown: Any,
     ):
         if unknown:
@@ -91,22 +115,31 @@ class AecomEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
+        if not (isinstance(num_worlds, (int, np.integer)) and num_worlds >= 1):
+            raise ValueError(f"num_worlds must be an integer >= 1, got {num_worlds!r}")
         self.noise = resolve(sensor_noise, SensorNoise, NO_SENSOR_NOISE)
         self.randomization = resolve(domain_randomization, DomainRandomization, NO_RANDOMIZATION)
         self.tip_mass_range = _mass_range(tip_mass)
-        self._noise_scale = _noise_scale(self.noise, 1.0 / control_rate_hz)
+        self._noise_scale = noise_scale(self.noise, 1.0 / control_rate_hz)
+        self.num_worlds = n = int(num_worlds)
 
-        self.model = self._build_model()
-        if tendon_stiffness is not None:
-            self.model.tendon_stiffness[:] = _positive(tendon_stiffness, "tendon_stiffness")
+        # one model per world: domain randomisation edits each world's copy at its reset
+        self.models = [self._build_model() for _ in range(n)]
+        self.model = self.models[0]
         self.robot = Robot(self.model)
         ids = self.robot.ids
-        if gimbal_stiffness is not None:
-            qpos_to_jnt = {int(self.model.jnt_qposadr[j]): j for j in range(self.model.njnt)}
-            for adr in ids.gimbal_qpos:
-                self.model.jnt_stiffness[qpos_to_jnt[int(adr)]] = _positive(
-                    gimbal_stiffness, "gimbal_stiffness")
-        self.data = mujoco.MjData(self.model)
+        for m in self.models:
+            if tendon_stiffness is not None:
+                m.tendon_stiffness[:] = _positive(tendon_stiffness, "tendon_stiffness")
+            if gimbal_stiffness is not None:
+                qpos_to_jnt = {int(m.jnt_qposadr[j]): j for j in range(m.njnt)}
+                for adr in ids.gimbal_qpos:
+                    m.jnt_stiffness[qpos_to_jnt[int(adr)]] = _positive(
+                        gimbal_stiffness, "gimbal_stiffness")
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        self.data = self.datas[0]
+        self.physics = (SingleWorld(self.model, self.data) if n == 1
+                        else BatchedWorlds(self.models, num_threads))
         self._nominal = {
             "uav_mass": float(self.model.body_mass[ids.uav_body]),
             "uav_inertia": self.model.body_inertia[ids.uav_body].copy(),
@@ -142,87 +175,76 @@ class AecomEnv(gym.Env):
 
         # the flight controller knows the nominal robot, not the randomised one
         self.flight = SlidingModeFlightController(FlightParams.from_model(self.model))
+        self.flight.reset(np.full(n, self.flight.initial_mass))
         self._hover_key = self.model.key("hover").id
-        self._key_ctrl = self.model.key_ctrl[self._hover_key].copy()
+        # sensor columns read every step, gathered with one index
+        s = ids.sensor
+        self._sensor_cols = np.r_[s["imu_tip_quat"], s["imu_body_quat"], s["imu_body_gyro"],
+                                  s["imu_tip_accel"], s["imu_tip_gyro"]]
+        self._max_delay = int(self.randomization.servo_delay_steps[1])
+        self._rngs = [None] * n
+        self._allocate_state(n)
         self.render_mode = render_mode
         self.render_size = render_size
         self._renderer = None
         self._viewer = None
+
+    def _allocate_state(self, n: int) -> None:
+        dim, nobs = self.actions.dim, self.observer.size
+        for name in ("setpoint", "setpoint_velocity", "setpoint_offset", "_offset_rate",
+                     "_reference_velocity", "_gyro_bias"):
+            setattr(self, name, np.zeros((n, 3)))
+        for name in ("_servo_goal", "slack_time", "_tension", "_tendon_k", "_prev_tip_quat"):
+            setattr(self, name, np.zeros((n, 4)))
+        self._servo_queue = np.zeros((n, self._max_delay + 1, 4))
+        self._servo_delay = np.zeros(n, dtype=np.int64)
+        self.previous_action = np.zeros((n, dim))
+        self._action_change = np.zeros((n, dim))
+        self.slack_events = np.zeros((n, 4), dtype=np.int64)
+        self._was_slack = np.zeros((n, 4), dtype=bool)
+        self._has_prev_tip = np.zeros(n, dtype=bool)
+        self._warnings0 = np.zeros(n, dtype=np.int64)
+        self._last_obs = np.zeros((n, nobs), dtype=np.float32)
+        self.time_in_episode = np.zeros(n)
+        self.tip_mass = np.zeros(n)
 
     # ----------------------------------------------------------------- hooks for tasks
     def _build_model(self) -> mujoco.MjModel:
         """The compiled model for this task (override to add objects)."""
         return load_model()
 
-    def _task_reset(self) -> None:
-        """Sample the task's targets and set ``self.setpoint`` (called by ``reset``)."""
+    def _task_reset(self, w: int, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        """Sample world ``w``'s targets (``data`` is its fresh MjData) and set its set point."""
 
     def _task_update(self) -> None:
-        """Advance moving targets / set points before each control step."""
+        """Advance moving targets / set points of every world before each control step."""
 
     def _task_observation(self, est: ArmEstimate) -> np.ndarray:
-        """The task's extra observation fields, concatenated (``task_fields`` order)."""
-        return np.zeros(0)
+        """The task's extra observation fields, (N, k), concatenated (``task_fields`` order)."""
+        return np.zeros((self.num_worlds, 0))
 
-    def _reward_terms(self, est: ArmEstimate) -> dict[str, float]:
-        """Reward terms; the reward is their sum."""
+    def _reward_terms(self, est: ArmEstimate) -> dict[str, np.ndarray]:
+        """Reward terms, each (N,); the reward is their sum."""
         raise NotImplementedError
 
-    def _task_info(self, est: ArmEstimate) -> dict[str, Any]:
-        """Task metrics for ``info`` (``is_success`` where the task has success)."""
+    def _task_info(self, est: ArmEstimate) -> dict[str, np.ndarray]:
+        """Task metrics for ``info``, each (N, ...) (``is_success`` where the task has one)."""
         return {}
 
-    def _task_terminated(self) -> bool:
-        return False
+    def _task_terminated(self) -> np.ndarray:
+        return np.zeros(self.num_worlds, dtype=bool)
 
     def _render_markers(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
-        """Targets to draw: ``(mjtGeom type, size (3,), pos (3,), rgba (4,))``."""
+        """Targets of world 0 to draw: ``(mjtGeom type, size (3,), pos (3,), rgba (4,))``."""
         return []
 
-    # ----------------------------------------------------------------- gym API
+    # ----------------------------------------------------------------- gym API (one world)
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        rng = self.np_random
-        self._randomize(rng)
-        m, d = self.model, self.data
-        mujoco.mj_resetDataKeyframe(m, d, self._hover_key)
-        ids = self.robot.ids
-        if ids.root_qpos is not None:
-            d.qpos[0:3] += rng.uniform(-0.02, 0.02, 3)
-            d.qvel[0:3] = rng.uniform(-0.05, 0.05, 3)
-        self.setpoint = d.qpos[0:3].copy() if ids.root_qpos is not None else np.zeros(3)
-        self.setpoint_velocity = np.zeros(3)
-        self.setpoint_offset = np.zeros(3)
-        self._offset_rate = np.zeros(3)
-        self.time_in_episode = 0.0
-        self._task_reset()
-        mujoco.mj_forward(m, d)
-        self.flight.reset()
-        self._servo_goal = d.ctrl[ids.servo_actuators].copy()
-        self._servo_queue = deque([self._servo_goal.copy()] * (self._servo_delay + 1),
-                                  maxlen=self._servo_delay + 1)
-        # the gyro's turn-on bias, then a random walk (zero when the walk is switched off)
-        has_bias = self.noise.imu_gyro_bias_walk > 0
-        self._gyro_bias = rng.normal(0.0, 2 * self.noise.imu_gyro_std, 3) * has_bias
-        self.previous_action = np.zeros(self.actions.dim)
-        self.previous_action[self.actions.tendon_slice] = self.actions.tendon_action(
-            self._servo_goal)
-        if self.has_gripper:
-            lo, hi = self.actions.gripper_range
-            self.previous_action[-1] = 2 * (d.ctrl[ids.gripper_actuator] - lo) / (hi - lo) - 1
-        self._action_change = np.zeros(self.actions.dim)
-        self._warnings0 = _warning_total(d)
-        self.slack_time = np.zeros(4)
-        self.slack_events = np.zeros(4, dtype=np.int64)
-        self._tension = self.robot.tensions(d)
-        self._was_slack = self._tension < self.robot.params.slack_threshold
-        self._prev_tip_quat = None
-        readings = self._read_sensors()
-        est = self.observer.estimate(readings)
-        obs = self._observation(readings, est)
-        self._last_obs = obs
-        info = self._info(est, {}, diverged=False)
-        return obs.copy(), info
+        self._one_world()
+        self._rngs[0] = self.np_random
+        obs, info = self.reset_worlds(np.array([0]))
+        return obs[0], _row(info, 0)
 
     def step(self, action):
         """Advance one control step.
@@ -231,79 +253,27 @@ class AecomEnv(gym.Env):
         ``ValueError``. If the physics diverges, the step returns the last good observation,
         reward 0, ``terminated=True`` and ``info["diverged"] = True``.
         """
-        a = self.begin_step(action)
+        self._one_world()
+        a = self.begin_step(self.actions.validate(action)[None])
         for _ in range(self.flight_ticks):
             self.control_tick(a)
-            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
-        return self.end_step(a)
-
-    # The step in three parts, so that the native vector env can run the physics of many
-    # worlds on MuJoCo's threads between them (aecom_gym.vector); step() is their sequence.
-    def begin_step(self, action) -> np.ndarray:
-        """Validate the action and apply everything that is set once per control step."""
-        a = self.actions.validate(action)
-        d, ids = self.data, self.robot.ids
-        self._task_update()
-        self._servo_queue.append(self.actions.spool_goals(a))
-        if self.has_gripper:
-            d.ctrl[ids.gripper_actuator] = self.actions.gripper_opening(a)
-        if self.actions.mode == "arm+setpoint":
-            # like a flight stack's trajectory generator: the reference moves towards the
-            # commanded offset with bounded speed and acceleration, and its velocity is fed
-            # forward, so a policy flipping its command every step cannot demand flips of the
-            # UAV (per axis: v_des = clip(gain * error, +-speed), |dv/dt| <= accel)
-            error = self.actions.setpoint_offset(a) - self.setpoint_offset
-            v_des = np.clip(SETPOINT_GAIN * error, -SETPOINT_SPEED, SETPOINT_SPEED)
-            dv = np.clip(v_des - self._offset_rate, -SETPOINT_ACCEL * self.dt,
-                         SETPOINT_ACCEL * self.dt)
-            self._offset_rate = self._offset_rate + dv
-            self.setpoint_offset = self.setpoint_offset + self._offset_rate * self.dt
-        self._reference_velocity = self.setpoint_velocity + self._offset_rate
-        return a
-
-    def control_tick(self, a: np.ndarray) -> None:
-        """Servo goals (rate-limited) and rotor thrusts for the next ``substeps`` physics steps."""
-        d, ids = self.data, self.robot.ids
-        tick = self.substeps * self.timestep
-        servo_step = self.robot.params.servo_max_speed * self.robot.params.spool_radius * tick
-        target = self._servo_queue[0]
-        self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
-        d.ctrl[ids.servo_actuators] = self._servo_goal
-        d.ctrl[ids.rotor_actuators] = self._rotor_command(a, tick, self._reference_velocity)
-
-    def end_step(self, a: np.ndarray):
-        """After the physics: sensors, observation, reward, episode end, info."""
-        self.time_in_episode += self.dt
-        self._action_change = a - self.previous_action
-        self.previous_action = a
-        if self._diverged():
-            info = self._info(None, {}, diverged=True)
-            return self._last_obs.copy(), 0.0, True, False, info
-
-        self._tension = self.robot.tensions(self.data)
-        self._track_slack()
-        readings = self._read_sensors()
-        est = self.observer.estimate(readings)
-        obs = self._observation(readings, est)
-        self._last_obs = obs
-        terms = self._reward_terms(est)
-        reward = float(sum(terms.values()))
-        terminated = self._crashed() or self._task_terminated()
-        info = self._info(est, terms, diverged=False)
+            self.step_physics()
+        obs, reward, terminated, info = self.end_step(a)
         if self.render_mode == "human":
             self.render()
-        return obs.copy(), reward, terminated, False, info
+        return obs[0], float(reward[0]), bool(terminated[0]), False, _row(info, 0)
 
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode to make()")
             return None
+        data = self.physics.sync(0, self.data)
         if self.render_mode == "human":
-            return self._render_human()
+            return self._render_human(data)
         if self._renderer is None:
             h, w = self.render_size
             self._renderer = mujoco.Renderer(self.model, height=h, width=w)
-        self._renderer.update_scene(self.data, camera="track")
+        self._renderer.update_scene(data, camera="track")
         self._add_markers(self._renderer.scene)
         return self._renderer.render()
 
@@ -316,14 +286,169 @@ class AecomEnv(gym.Env):
             self._viewer = None
 
     def __getstate__(self):
+        if self.num_worlds > 1:
+            raise TypeError("an env of several worlds holds a mujoco.batch and cannot be pickled")
         state = self.__dict__.copy()
         state["_renderer"] = None
         state["_viewer"] = None
         return state
 
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.physics = SingleWorld(self.model, self.data)  # views of the unpickled MjData
+
+    # ----------------------------------------------------------------- the world-batched step
+    def reset_worlds(self, worlds: np.ndarray):
+        """Reset the listed worlds (each with its generator ``self._rngs[w]``); the others keep
+        their state.
+
+        Returns:
+            (obs (len(worlds), obs_dim), info dict of (len(worlds), ...) arrays).
+        """
+        others = np.setdiff1d(np.arange(self.num_worlds), worlds)
+        saved = self.save_worlds(others) if len(others) else None
+        for w in worlds:
+            self._reset_world(int(w), self._rngs[w])
+        self.physics.set_models(self.models)
+        for w in worlds:
+            self.physics.load(int(w), self.datas[w])
+            self._warnings0[w] = self.physics.warning_counts()[w]
+        self._tension[worlds] = self._tensions()[worlds]
+        self._was_slack[worlds] = self._tension[worlds] < self.robot.params.slack_threshold
+        self._has_prev_tip[worlds] = False
+        readings = self._read_sensors()
+        est = self.observer.estimate(readings)
+        obs = self._observation(readings, est)
+        self._last_obs[worlds] = obs[worlds]
+        info = self._info(est, {}, np.zeros(self.num_worlds, dtype=bool))
+        if saved is not None:  # the observation drew noise and moved filters of every world
+            self.restore_worlds(others, saved)
+        return obs[worlds], {k: v[worlds] for k, v in info.items()}
+
+    def begin_step(self, a: np.ndarray) -> np.ndarray:
+        """Apply what is set once per control step: ``a`` is (N, dim), validated."""
+        ids = self.robot.ids
+        self._task_update()
+        self._servo_queue[:, :-1] = self._servo_queue[:, 1:].copy()
+        self._servo_queue[:, -1] = self.actions.spool_goals(a)
+        if self.has_gripper:
+            self.physics.ctrl[:, ids.gripper_actuator] = self.actions.gripper_opening(a)
+        if self.actions.mode == "arm+setpoint":
+            # like a flight stack's trajectory generator: the reference moves towards the
+            # commanded offset with bounded speed and acceleration, and its velocity is fed
+            # forward, so a policy flipping its command every step cannot demand flips of the
+            # UAV (per axis: v_des = clip(gain * error, +-speed), |dv/dt| <= accel)
+            error = self.actions.setpoint_offset(a) - self.setpoint_offset
+            v_des = np.clip(SETPOINT_GAIN * error, -SETPOINT_SPEED, SETPOINT_SPEED)
+            dv = np.clip(v_des - self._offset_rate, -SETPOINT_ACCEL * self.dt,
+                         SETPOINT_ACCEL * self.dt)
+            self._offset_rate += dv
+            self.setpoint_offset += self._offset_rate * self.dt
+        self._reference_velocity[:] = self.setpoint_velocity + self._offset_rate
+        return a
+
+    def control_tick(self, a: np.ndarray) -> None:
+        """Servo goals (rate-limited) and rotor thrusts for the next ``substeps`` physics steps."""
+        ids, p = self.robot.ids, self.robot.params
+        tick = self.substeps * self.timestep
+        servo_step = p.servo_max_speed * p.spool_radius * tick
+        # each world's servo command from its own bus delay ago
+        target = self._servo_queue[np.arange(self.num_worlds), self._max_delay - self._servo_delay]
+        self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
+        ctrl = self.physics.ctrl
+        ctrl[:, ids.servo_actuators] = self._servo_goal
+        ctrl[:, ids.rotor_actuators] = self._rotor_command(a, tick)
+
+    def step_physics(self, worlds: np.ndarray | None = None) -> None:
+        """``substeps`` physics steps of the listed worlds (default: all)."""
+        self.physics.step(np.arange(self.num_worlds) if worlds is None else worlds,
+                          self.substeps)
+
+    def end_step(self, a: np.ndarray):
+        """After the physics: sensors, observation, reward, episode end and info of every world.
+
+        Returns:
+            (obs (N, obs_dim), reward (N,), terminated (N,), info dict of (N, ...) arrays).
+            A world whose physics diverged gets its last good observation, reward 0 and
+            ``terminated``; its other info entries are then meaningless.
+        """
+        self.time_in_episode += self.dt
+        self._action_change = a - self.previous_action
+        self.previous_action = a
+        diverged = self._diverged()
+        # a diverged world's numbers may overflow; they are replaced below
+        with np.errstate(all="ignore") if diverged.any() else contextlib.nullcontext():
+            self._tension = np.where(diverged[:, None], 0.0, self._tensions())
+            self._track_slack()
+            readings = self._read_sensors(sanitize=diverged.any())
+            est = self.observer.estimate(readings)
+            obs = self._observation(readings, est)
+            terms = self._reward_terms(est)
+            reward = sum(terms.values())
+            terminated = self._crashed() | self._task_terminated() | diverged
+            info = self._info(est, terms, diverged)
+        obs[diverged] = self._last_obs[diverged]
+        self._last_obs = obs
+        return obs.copy(), np.where(diverged, 0.0, reward), terminated, info
+
+    # ----------------------------------------------------------------- per-world state
+    def save_worlds(self, worlds: np.ndarray) -> dict:
+        """A copy of the listed worlds' Python-side state (env, task, flight controller, random
+        generators, controls), for ``restore_worlds``."""
+        names = self.base_state + self.task_state
+        return {
+            "arrays": {name: attrgetter(name)(self)[worlds].copy() for name in names},
+            "mass": np.atleast_1d(self.flight.mass_estimate)[worlds].copy(),
+            "rng": [self._rngs[w].bit_generator.state for w in worlds],
+            "ctrl": self.physics.ctrl[worlds].copy(),
+        }
+
+    def restore_worlds(self, worlds: np.ndarray, saved: dict) -> None:
+        """Put back what ``save_worlds`` copied (the vector env's worlds that skip a step)."""
+        for name, rows in saved["arrays"].items():
+            attrgetter(name)(self)[worlds] = rows
+        mass = np.atleast_1d(self.flight.mass_estimate).copy()
+        mass[worlds] = saved["mass"]
+        self.flight.reset(mass, worlds=worlds)
+        for w, state in zip(worlds, saved["rng"], strict=True):
+            self._rngs[w].bit_generator.state = state
+        self.physics.ctrl[worlds] = saved["ctrl"]
+
     # ----------------------------------------------------------------- internals
-    def _randomize(self, rng: np.random.Generator) -> None:
-        r, m, ids, nom = self.randomization, self.model, self.robot.ids, self._nominal
+    def _one_world(self) -> None:
+        if self.num_worlds != 1:
+            raise RuntimeError(f"reset()/step() drive one world; this env has {self.num_worlds} "
+                               "(use aecom_gym.vector.AecomVectorEnv)")
+
+    def _reset_world(self, w: int, rng: np.random.Generator) -> None:
+        m, d, ids = self.models[w], self.datas[w], self.robot.ids
+        self._randomize(w, rng)
+        mujoco.mj_resetDataKeyframe(m, d, self._hover_key)
+        if ids.root_qpos is not None:
+            d.qpos[0:3] += rng.uniform(-0.02, 0.02, 3)
+            d.qvel[0:3] = rng.uniform(-0.05, 0.05, 3)
+        self.setpoint[w] = d.qpos[0:3] if ids.root_qpos is not None else 0.0
+        for name in ("setpoint_velocity", "setpoint_offset", "_offset_rate",
+                     "_reference_velocity", "time_in_episode", "slack_time", "slack_events"):
+            getattr(self, name)[w] = 0
+        self._task_reset(w, d, rng)
+        mujoco.mj_forward(m, d)
+        self.flight.reset(worlds=[w])
+        self._servo_goal[w] = d.ctrl[ids.servo_actuators]
+        self._servo_queue[w] = self._servo_goal[w]
+        # the gyro's turn-on bias, then a random walk (zero when the walk is switched off)
+        has_bias = self.noise.imu_gyro_bias_walk > 0
+        self._gyro_bias[w] = rng.normal(0.0, 2 * self.noise.imu_gyro_std, 3) * has_bias
+        self.previous_action[w] = 0.0
+        self.previous_action[w, self.actions.tendon_slice] = self.actions.tendon_action(
+            self._servo_goal[w])
+        if self.has_gripper:
+            lo, hi = self.actions.gripper_range
+            self.previous_action[w, -1] = 2 * (d.ctrl[ids.gripper_actuator] - lo) / (hi - lo) - 1
+        self._action_change[w] = 0.0
+
+    def _randomize(self, w: int, rng: np.random.Generator) -> None:
+        r, m, ids, nom = self.randomization, self.models[w], self.robot.ids, self._nominal
         mass = rng.uniform(*r.mass_scale)
         m.body_mass[ids.uav_body] = nom["uav_mass"] * mass
         m.body_inertia[ids.uav_body] = nom["uav_inertia"] * mass
@@ -332,55 +457,62 @@ class AecomEnv(gym.Env):
         m.actuator_dynprm[ids.rotor_actuators, 0] = nom["motor_lag"] * rng.uniform(
             *r.motor_lag_scale)
         lo, hi = r.servo_delay_steps
-        self._servo_delay = int(rng.integers(lo, hi + 1))
-        self.tip_mass = float(rng.uniform(*self.tip_mass_range))
-        _set_payload(m, ids.payload_body, self.tip_mass)
+        self._servo_delay[w] = int(rng.integers(lo, hi + 1))
+        self.tip_mass[w] = float(rng.uniform(*self.tip_mass_range))
+        _set_payload(m, ids.payload_body, self.tip_mass[w])
+        self._tendon_k[w] = m.tendon_stiffness[ids.tendons]
 
-    def _rotor_command(self, a: np.ndarray, tick: float, velocity_ref: np.ndarray) -> np.ndarray:
-        d, mode = self.data, self.actions.mode
+    def _rotor_command(self, a: np.ndarray, tick: float) -> np.ndarray:
+        mode, ph = self.actions.mode, self.physics
         if mode == "rotors":
             return self.actions.rotor_thrusts(a)
-        quat, omega = d.qpos[3:7], d.qvel[3:6]
+        quat, omega = ph.qpos[:, 3:7], ph.qvel[:, 3:6]
         if mode == "ctbr":
             collective, rates = self.actions.ctbr(a)
             return self.flight.rates_to_thrusts(collective, rates, omega)
         # the flight controller sees the motion-capture state, like on the real robot
         return self.flight(
-            d.qpos[0:3], d.qvel[0:3], quat, omega,
-            self.setpoint + self.setpoint_offset, velocity_ref, 0.0, 0.0, dt=tick,
+            ph.qpos[:, 0:3], ph.qvel[:, 0:3], quat, omega,
+            self.setpoint + self.setpoint_offset, self._reference_velocity, 0.0, 0.0, dt=tick,
         )
 
-    def _read_sensors(self) -> Readings:
-        d, rb, n = self.data, self.robot, self.noise
-        # one standard-normal draw per step for every noise channel (layout: _noise_scale)
-        z = self.np_random.standard_normal(_NOISE_DIM) * self._noise_scale
+    def _tensions(self) -> np.ndarray:
+        """(N, 4) rope tensions k (L - L0)+: the force MuJoCo applies (as ``Robot.tensions``)."""
+        lengths = self.physics.ten_length[:, self.robot.ids.tendons]
+        stretch = lengths - self.robot.params.rest_length
+        return self._tendon_k * np.maximum(stretch, 0.0)
+
+    def _read_sensors(self, sanitize: bool = False) -> Readings:
+        ph, rb, n = self.physics, self.robot, self.noise
+        # one standard-normal draw per world and step, from the world's own generator
+        z = np.stack([rng.standard_normal(NOISE_DIM) for rng in self._rngs]) * self._noise_scale
+        spools = ph.qpos[:, rb.ids.spool_qpos] / rb.params.spool_radius
         if n.servo_quantisation:
-            angles = rb.servo_steps(d) * (2 * np.pi / rb.params.steps_per_rev)
-        else:
-            angles = rb.servo_angles(d)
-        self._gyro_bias = self._gyro_bias + z[25:28]
-        sensors = d.sensordata
-        s = rb.ids.sensor
-        tip_quat = sensors[s["imu_tip_quat"]].copy()
-        if self._prev_tip_quat is None:  # reset: no previous sample yet
-            tip_rate = sensors[s["imu_tip_gyro"]].copy()
-        else:
-            # The MPU9250's digital low-pass filter, modelled as the mean rate over the control
-            # period: an instantaneous sample would alias the arm's ringing between servo steps.
-            tip_rate = np.empty(3)
-            mujoco.mju_subQuat(tip_rate, tip_quat, self._prev_tip_quat)
-            tip_rate /= self.dt
+            per_step = 2 * np.pi / rb.params.steps_per_rev
+            spools = np.rint(spools / per_step) * per_step
+        self._gyro_bias += z[:, NOISE["gyro_bias_walk"]]
+        sensors = ph.sensordata[:, self._sensor_cols]  # one gather (columns: _sensor_cols)
+        state = np.concatenate([ph.qpos[:, 0:3], ph.qvel[:, 0:3]], axis=1)
+        if sanitize:  # a diverged world: keep its numbers finite (its outputs are discarded)
+            sensors, state = _finite_readings(sensors), np.nan_to_num(state, posinf=0, neginf=0)
+        tip_quat = sensors[:, 0:4]
+        # The MPU9250's digital low-pass filter, modelled as the mean rate over the control
+        # period: an instantaneous sample would alias the arm's ringing between servo steps.
+        # Right after reset there is no previous sample: the instantaneous gyro then.
+        tip_rate = np.where(self._has_prev_tip[:, None],
+                            mean_rate(tip_quat, self._prev_tip_quat, self.dt), sensors[:, 14:17])
         self._prev_tip_quat = tip_quat
+        self._has_prev_tip[:] = True
         return Readings(
-            uav_position=d.qpos[0:3] + z[0:3],
-            uav_velocity=d.qvel[0:3] + z[3:6],
-            uav_quat=_rotate_quat(sensors[s["imu_body_quat"]], z[6:9]),
-            uav_rates=sensors[s["imu_body_gyro"]] + z[9:12],
-            servo_angles=angles,
-            tensions=np.maximum(self._tension + z[12:16], 0.0),
-            imu_quat=_rotate_quat(tip_quat, z[16:19]),
-            imu_gyro=tip_rate + self._gyro_bias + z[19:22],
-            imu_accel=sensors[s["imu_tip_accel"]] + z[22:25],
+            uav_position=state[:, 0:3] + z[:, NOISE["uav_position"]],
+            uav_velocity=state[:, 3:6] + z[:, NOISE["uav_velocity"]],
+            uav_quat=rotate_quat(sensors[:, 4:8], z[:, NOISE["uav_attitude"]]),
+            uav_rates=sensors[:, 8:11] + z[:, NOISE["uav_rates"]],
+            servo_angles=spools,
+            tensions=np.maximum(self._tension + z[:, NOISE["tensions"]], 0.0),
+            imu_quat=rotate_quat(tip_quat, z[:, NOISE["imu_attitude"]]),
+            imu_gyro=tip_rate + self._gyro_bias + z[:, NOISE["imu_gyro"]],
+            imu_accel=sensors[:, 11:14] + z[:, NOISE["imu_accel"]],
         )
 
     def _observation(self, readings: Readings, est: ArmEstimate) -> np.ndarray:
@@ -388,18 +520,18 @@ class AecomEnv(gym.Env):
         return self.observer.build(readings, est, self.setpoint + self.setpoint_offset, task,
                                    self.previous_action)
 
-    def _common_terms(self) -> dict[str, float]:
+    def _common_terms(self) -> dict[str, np.ndarray]:
         """Penalties every task shares, each bounded: slack, action rate, UAV hover error."""
         if self.robot.ids.root_qpos is None:
-            pos_err2 = 0.0
+            pos_err2 = np.zeros(self.num_worlds)
         else:
-            e = self.data.qpos[0:3] - self.setpoint - self.setpoint_offset
-            pos_err2 = float(e @ e)
+            e = self.physics.qpos[:, 0:3] - self.setpoint - self.setpoint_offset
+            pos_err2 = (e * e).sum(axis=1)
         change = self._action_change
         return {
-            "slack": -0.5 * float(self._was_slack.sum()) / 4.0,
-            "action_rate": -0.05 * float(change @ change) / change.size,
-            "hover": 0.2 * math.exp(-pos_err2 / 0.01),
+            "slack": -0.5 * self._was_slack.sum(axis=1) / 4.0,
+            "action_rate": -0.05 * (change * change).sum(axis=1) / change.shape[1],
+            "hover": 0.2 * np.exp(-pos_err2 / 0.01),
         }
 
     def _track_slack(self) -> None:
@@ -408,45 +540,59 @@ class AecomEnv(gym.Env):
         self.slack_events += slack & ~self._was_slack
         self._was_slack = slack
 
-    def true_arm_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Ground truth (alpha, beta)-free tip pose relative to the arm base: (p (3,), R (3,3))."""
-        pb, Rb = self.robot.arm_base_pose(self.data)
-        pt, Rt = self.robot.tip_pose(self.data)
-        return Rb.T @ (pt - pb), Rb.T @ Rt
+    def _tip_positions(self) -> np.ndarray:
+        """(N, 3) ground-truth tip positions (world)."""
+        return self.physics.site_xpos[:, self.robot.ids.tip_site]
 
-    def _diverged(self) -> bool:
+    def _arm_base_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) positions and (N, 3, 3) rotations of the arm base frame {Sb} (world)."""
+        site, ph = self.robot.ids.arm_base_site, self.physics
+        return ph.site_xpos[:, site], ph.site_xmat[:, site].reshape(-1, 3, 3)
+
+    def true_arm_pose(self, world: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth tip pose relative to the arm base: (p (3,), R (3, 3)) of one world."""
+        pb, Rb = (x[world] for x in self._arm_base_poses())
+        Rt = self.physics.site_xmat[world, self.robot.ids.tip_site].reshape(3, 3)
+        return Rb.T @ (self._tip_positions()[world] - pb), Rb.T @ Rt
+
+    def _tip_in_base(self) -> np.ndarray:
+        """(N, 3) ground-truth tip positions in each world's arm base frame."""
+        pb, Rb = self._arm_base_poses()
+        return np.einsum("nji,nj->ni", Rb, self._tip_positions() - pb)
+
+    def _diverged(self) -> np.ndarray:
         # MuJoCo flags NaN/huge qpos, qvel and qacc itself (and then silently resets the
         # state): any new warning since reset means the physics is no longer trustworthy. The
         # velocity bound catches blow-ups that are still finite (NaN compares False too).
-        d = self.data
-        return _warning_total(d) > self._warnings0 or not np.abs(d.qvel).max() < 1e3
+        fast = ~(np.abs(self.physics.qvel).max(axis=1) < 1e3)
+        return (self.physics.warning_counts() > self._warnings0) | fast
 
-    def _crashed(self) -> bool:
-        d, ids = self.data, self.robot.ids
-        if self._tension.max() > self.robot.params.structural_load_limit:
-            return True
+    def _crashed(self) -> np.ndarray:
+        ids, ph = self.robot.ids, self.physics
+        over = self._tension.max(axis=1) > self.robot.params.structural_load_limit
         if ids.root_qpos is None:
-            return False
-        away = d.qpos[0:3] - self.setpoint
-        return bool(d.qpos[2] < GROUND_CLEARANCE or d.xmat[ids.uav_body][8] < _COS_TILT_LIMIT
-                    or away @ away > MAX_SETPOINT_DISTANCE**2)
+            return over
+        away = ph.qpos[:, 0:3] - self.setpoint
+        return (over | (ph.qpos[:, 2] < GROUND_CLEARANCE)
+                | (ph.xmat[:, ids.uav_body, 8] < _COS_TILT_LIMIT)
+                | ((away * away).sum(axis=1) > MAX_SETPOINT_DISTANCE**2))
 
-    def _info(self, est: ArmEstimate | None, terms: dict[str, float], diverged: bool) -> dict:
-        d, rb = self.data, self.robot
-        info: dict[str, Any] = {f"reward_{k}": float(v) for k, v in terms.items()}
-        info["diverged"] = diverged
-        info["tension"] = self._tension.copy() if not diverged else np.zeros(4)
-        info["slack"] = self._was_slack.copy() if not diverged else np.zeros(4, dtype=bool)
+    def _info(self, est: ArmEstimate, terms: dict[str, np.ndarray],
+              diverged: np.ndarray) -> dict[str, np.ndarray]:
+        info: dict[str, np.ndarray] = {f"reward_{k}": np.where(diverged, 0.0, v)
+                                       for k, v in terms.items()}
+        info["diverged"] = diverged.copy()
+        info["tension"] = self._tension.copy()
+        info["slack"] = self._was_slack & ~diverged[:, None]
         info["slack_time"] = self.slack_time.copy()
         info["slack_events"] = self.slack_events.copy()
-        info["tip_mass"] = self.tip_mass
-        if est is not None:
-            info["tip_pos_true"] = rb.tip_pose(d)[0]
-            info["tip_pos_imu_pcc"] = est.tip_world_imu_pcc.copy()
-            info["tip_pos_tendon_pcc"] = est.tip_world_tendon_pcc.copy()
-            info["uav_position"] = d.qpos[0:3].copy()
-            info["setpoint"] = self.setpoint + self.setpoint_offset
-            info.update(self._task_info(est))
+        info["tip_mass"] = self.tip_mass.copy()
+        info["tip_pos_true"] = self._tip_positions().copy()
+        info["tip_pos_imu_pcc"] = est.tip_world_imu_pcc
+        info["tip_pos_tendon_pcc"] = est.tip_world_tendon_pcc
+        info["uav_position"] = self.physics.qpos[:, 0:3].copy()
+        info["setpoint"] = self.setpoint + self.setpoint_offset
+        info.update(self._task_info(est))
         return info
 
     def _add_markers(self, scene: mujoco.MjvScene) -> None:
@@ -458,14 +604,14 @@ class AecomEnv(gym.Env):
                                 np.asarray(rgba, np.float32))
             scene.ngeom += 1
 
-    def _render_human(self):
+    def _render_human(self, data: mujoco.MjData):
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set); "
                                "use render_mode='rgb_array' with MUJOCO_GL=egl for headless runs")
         if self._viewer is None:
             import mujoco.viewer
 
-            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            self._viewer = mujoco.viewer.launch_passive(self.model, data)
         with self._viewer.lock():
             self._viewer.user_scn.ngeom = 0
             self._add_markers(self._viewer.user_scn)
@@ -473,30 +619,17 @@ class AecomEnv(gym.Env):
         return None
 
 
-def _warning_total(d: mujoco.MjData) -> int:
-    return int(d.warning.number.sum())
-
-
-def _rotate_quat(q: np.ndarray, small_angle: np.ndarray) -> np.ndarray:
-    """q composed with the small rotation ``small_angle`` (rad, body frame)."""
-    dq = np.array([1.0, *(0.5 * small_angle)])
-    out = np.empty(4)
-    mujoco.mju_mulQuat(out, q, dq / math.sqrt(dq @ dq))
+def _finite_readings(sensors: np.ndarray) -> np.ndarray:
+    """Sensor rows with NaN/inf zeroed and zero quaternions made the identity."""
+    out = np.nan_to_num(sensors, posinf=0.0, neginf=0.0)
+    for q in (slice(0, 4), slice(4, 8)):  # tip and body attitude (``_sensor_cols`` order)
+        out[:, q.start] += ~np.abs(out[:, q]).any(axis=1)
     return out
 
 
-_NOISE_DIM = 28
-
-
-def _noise_scale(n: SensorNoise, dt: float) -> np.ndarray:
-    """Per-channel standard deviations, in the order ``_read_sensors`` uses them."""
-    return np.concatenate([
-        np.full(3, n.uav_position_std), np.full(3, n.uav_velocity_std),
-        np.full(3, n.imu_attitude_std), np.full(3, n.imu_gyro_std),
-        np.full(4, n.tension_std),
-        np.full(3, n.imu_attitude_std), np.full(3, n.imu_gyro_std), np.full(3, n.imu_accel_std),
-        np.full(3, n.imu_gyro_bias_walk * math.sqrt(dt)),
-    ])
+def _row(info: dict[str, np.ndarray], w: int) -> dict[str, Any]:
+    """World ``w``'s entries of a batched info dict: Python scalars and fresh arrays."""
+    return {k: (v[w].item() if v.ndim == 1 else v[w].copy()) for k, v in info.items()}
 
 
 def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
@@ -59,51 +57,68 @@ class HoverBendEnv(AecomEnv):
     """
 
     task_fields = (("target", 2, np.pi), ("target_error", 2, 2 * np.pi))
+    task_state = ("targets.alpha", "targets.beta", "targets._next", "targets._count",
+                  "target_features", "_target_axis", "_error")
 
     def __init__(self, target_period: float = 2.5, max_target_alpha: float = 1.0,
-                 target_sequence=None, **kwargs):
-        self.targets = BendTargets(target_period, max_target_alpha, target_sequence)
-        super().__init__(**kwargs)
+                 target_sequence=None, num_worlds: int = 1, **kwargs):
+        self.targets = BendTargets(target_period, max_target_alpha, target_sequence, num_worlds)
+        self.target_features = np.zeros((num_worlds, 2))
+        self._target_axis = np.zeros((num_worlds, 3))
+        self._error = np.zeros(num_worlds)
+        super().__init__(num_worlds=num_worlds, **kwargs)
 
-    def _task_reset(self) -> None:
-        self.targets.reset()
-        self._task_update()
+    @property
+    def target_alpha(self) -> np.ndarray:
+        """(N,) rad, each world's target bend."""
+        return self.targets.alpha
 
-    def _task_update(self) -> None:
-        if self.targets.update(self.time_in_episode, self.np_random):
-            self.target_alpha, self.target_beta = self.targets.alpha, self.targets.beta
-            self.target_features = kin.pcc_features(self.target_alpha, self.target_beta)
-            self._target_axis = kin.pcc_tip_rotation(self.target_alpha, self.target_beta)[:, 2]
+    @property
+    def target_beta(self) -> np.ndarray:
+        """(N,) rad, each world's target bending plane."""
+        return self.targets.beta
+
+    def _task_reset(self, w, data, rng) -> None:
+        self.targets.reset(w)
+        self._task_update(only=w)
+
+    def _task_update(self, only: int | None = None) -> None:
+        due = self.targets.update(self.time_in_episode, self._rngs, only)
+        if due.any():
+            a, b = self.targets.alpha[due], self.targets.beta[due]
+            self.target_features[due] = kin.pcc_features(a, b)
+            self._target_axis[due] = kin.pcc_tip_rotation(a, b)[:, :, 2]
 
     def _task_observation(self, est) -> np.ndarray:
-        return np.concatenate([self.target_features, self.target_features - est.pcc_imu])
+        return np.concatenate([self.target_features, self.target_features - est.pcc_imu], axis=1)
 
-    def _orientation_error(self) -> float:
-        """Angle (rad) between the true tip axis and the target's, both in the arm base frame."""
-        d, ids = self.data, self.robot.ids
-        base = d.site_xmat[ids.arm_base_site].reshape(3, 3)
-        tip_axis = d.site_xmat[ids.tip_site].reshape(3, 3)[:, 2]
-        cos = float(tip_axis @ (base @ self._target_axis))
-        return math.acos(min(1.0, max(-1.0, cos)))
+    def _orientation_error(self) -> np.ndarray:
+        """(N,) angle (rad) between the true tip axis and the target's, in the arm base frame."""
+        ph, ids = self.physics, self.robot.ids
+        base = ph.site_xmat[:, ids.arm_base_site].reshape(-1, 3, 3)
+        tip_axis = ph.site_xmat[:, ids.tip_site].reshape(-1, 3, 3)[:, :, 2]
+        cos = np.einsum("ni,nij,nj->n", tip_axis, base, self._target_axis)
+        return np.arccos(np.clip(cos, -1.0, 1.0))
 
-    def _reward_terms(self, est) -> dict[str, float]:
+    def _reward_terms(self, est) -> dict[str, np.ndarray]:
         self._error = self._orientation_error()
         e = self._error  # a coarse and a fine kernel: a gradient from afar, precision near
-        tracking = 0.5 * math.exp(-((e / 0.5) ** 2)) + 0.5 * math.exp(-((e / 0.1) ** 2))
+        tracking = 0.5 * np.exp(-((e / 0.5) ** 2)) + 0.5 * np.exp(-((e / 0.1) ** 2))
         return {"tracking": tracking, **self._common_terms()}
 
-    def _task_info(self, est) -> dict:
-        if est is None or self.time_in_episode == 0.0:  # reset: no step has measured it yet
-            self._error = self._orientation_error()
+    def _task_info(self, est) -> dict[str, np.ndarray]:
+        fresh = self.time_in_episode == 0.0  # reset: no step has measured it yet
+        if fresh.any():
+            self._error = np.where(fresh, self._orientation_error(), self._error)
         return {
-            "tip_orientation_error_deg": math.degrees(self._error),
-            "target_alpha": self.target_alpha,
-            "target_beta": self.target_beta,
+            "tip_orientation_error_deg": np.degrees(self._error),
+            "target_alpha": self.targets.alpha.copy(),
+            "target_beta": self.targets.beta.copy(),
         }
 
     def _render_markers(self):
         pb, Rb = self.robot.arm_base_pose(self.data)
-        axis = Rb @ self._target_axis
+        axis = Rb @ self._target_axis[0]
         tip = self.robot.tip_pose(self.data)[0]
         return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], tip + 0.05 * axis,
                  [0.1, 0.9, 0.1, 1])]

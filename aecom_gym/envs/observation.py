@@ -25,10 +25,8 @@ tip_position_imu_pcc     3  IMU-PCC tip position in the arm base frame (m)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
@@ -53,17 +51,20 @@ COMMON_FIELDS: tuple[tuple[str, int, float], ...] = (
 
 @dataclass
 class Readings:
-    """One tick of (possibly noisy) sensor readings, as the real robot delivers them."""
+    """One tick of (possibly noisy) sensor readings of N worlds, as the real robot delivers them.
 
-    uav_position: np.ndarray  # (3,) m, world (motion capture)
-    uav_velocity: np.ndarray  # (3,) m/s, world
-    uav_quat: np.ndarray  # (4,) w, x, y, z, body in world
-    uav_rates: np.ndarray  # (3,) rad/s, body frame
-    servo_angles: np.ndarray  # (4,) rad, 0 = tendon just taut with the arm straight
-    tensions: np.ndarray  # (4,) N
-    imu_quat: np.ndarray  # (4,) tip IMU attitude in the world
-    imu_gyro: np.ndarray  # (3,) rad/s
-    imu_accel: np.ndarray  # (3,) m/s^2
+    Every array has a leading world axis: the simulated env fills N rows, the hardware env one.
+    """
+
+    uav_position: np.ndarray  # (N, 3) m, world (motion capture)
+    uav_velocity: np.ndarray  # (N, 3) m/s, world
+    uav_quat: np.ndarray  # (N, 4) w, x, y, z, body in world
+    uav_rates: np.ndarray  # (N, 3) rad/s, body frame
+    servo_angles: np.ndarray  # (N, 4) rad, 0 = tendon just taut with the arm straight
+    tensions: np.ndarray  # (N, 4) N
+    imu_quat: np.ndarray  # (N, 4) tip IMU attitude in the world
+    imu_gyro: np.ndarray  # (N, 3) rad/s
+    imu_accel: np.ndarray  # (N, 3) m/s^2
 
 
 @dataclass(frozen=True)
@@ -78,14 +79,14 @@ class ArmGeometry:
 
 @dataclass
 class ArmEstimate:
-    """Both kinematics estimates of one tick."""
+    """Both kinematics estimates of one tick, for N worlds (leading axis)."""
 
-    pcc_tendon: np.ndarray  # (2,) alpha cos beta, alpha sin beta
-    pcc_imu: np.ndarray  # (2,)
-    R_Sb_tip: np.ndarray  # (3, 3) tip IMU attitude relative to the arm base
-    tip_base_imu_pcc: np.ndarray  # (3,) m, arm base frame
-    tip_world_imu_pcc: np.ndarray  # (3,) m, world
-    tip_world_tendon_pcc: np.ndarray  # (3,) m, world
+    pcc_tendon: np.ndarray  # (N, 2) alpha cos beta, alpha sin beta
+    pcc_imu: np.ndarray  # (N, 2)
+    R_Sb_tip: np.ndarray  # (N, 3, 3) tip IMU attitude relative to the arm base
+    tip_base_imu_pcc: np.ndarray  # (N, 3) m, arm base frame
+    tip_world_imu_pcc: np.ndarray  # (N, 3) m, world
+    tip_world_tendon_pcc: np.ndarray  # (N, 3) m, world
 
 
 def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
@@ -97,25 +98,21 @@ def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
     return out
 
 
-def _canonical(q: np.ndarray) -> np.ndarray:
-    return -q if q[0] < 0 else q
+def canonical_quat(q: np.ndarray) -> np.ndarray:
+    """q or -q (the same rotation), whichever has w >= 0; rows of (N, 4)."""
+    return np.where(q[:, :1] < 0.0, -q, q)
 
 
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, q)
-    return R.reshape(3, 3)
-
-
-def _mat_to_quat(R: np.ndarray) -> np.ndarray:
-    # MuJoCo's C routine: ~1 us, against tens for the vectorised numpy one on a single matrix
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
-    return q
+def _features(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    return np.stack([alpha * np.cos(beta), alpha * np.sin(beta)], axis=1)
 
 
 class ObservationBuilder:
-    """Builds the flat observation from readings.
+    """Builds the flat observations of N worlds from their readings, without a loop over worlds.
+
+    Every operation is elementwise or a reduction within one world's row, so a world's
+    observation does not depend on how many worlds are built with it (the native vector env
+    relies on this to equal single envs bit for bit).
 
     Args:
         geometry: arm geometry (model or calibration).
@@ -135,42 +132,46 @@ class ObservationBuilder:
         self._p_U_Sb = geometry.T_U_Sb[:3, 3].copy()
 
     def estimate(self, r: Readings) -> ArmEstimate:
-        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py equations).
-
-        Runs every control step on single values, so it uses MuJoCo's C quaternion routine and
-        the scalar fast paths of ``kinematics`` (tested equal to the vectorised functions).
-        """
+        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py equations)."""
         g = self.geometry
-        R_W_U = _quat_to_mat(r.uav_quat)
-        R_W_Sb = R_W_U @ self._R_U_Sb
-        p_W_Sb = R_W_U @ self._p_U_Sb + r.uav_position
-        R_Sb_tip = R_W_Sb.T @ _quat_to_mat(r.imu_quat)
-        a_imu, b_imu = kin.pcc_from_rotation_scalar(R_Sb_tip)
+        R_W_U = kin.quat_to_mat(r.uav_quat)
+        R_W_Sb = np.einsum("nij,jk->nik", R_W_U, self._R_U_Sb)
+        p_W_Sb = np.einsum("nij,j->ni", R_W_U, self._p_U_Sb) + r.uav_position
+        R_Sb_tip = np.einsum("nji,njk->nik", R_W_Sb, kin.quat_to_mat(r.imu_quat))
+        a_imu, b_imu = kin.pcc_from_rotation(R_Sb_tip)
         # spool take-up shortens the tendon inside the arm: dL = -r_spool * angle
-        a_ten, b_ten = kin.pcc_from_tendons_scalar(-g.spool_radius * r.servo_angles,
-                                                   g.routing_radius)
-        p_imu = kin.pcc_tip_position_scalar(a_imu, b_imu, g.arm_length)
-        p_ten = kin.pcc_tip_position_scalar(a_ten, b_ten, g.arm_length)
+        a_ten, b_ten = kin.pcc_from_tendons(-g.spool_radius * r.servo_angles, g.routing_radius)
+        # both tip estimates in one call: rows [imu worlds..., tendon worlds...]
+        tips = kin.pcc_tip_position(np.concatenate([a_imu, a_ten]),
+                                    np.concatenate([b_imu, b_ten]), g.arm_length)
+        tips_world = np.einsum("nij,mnj->mni", R_W_Sb, tips.reshape(2, -1, 3)) + p_W_Sb
         return ArmEstimate(
-            pcc_tendon=np.array([a_ten * math.cos(b_ten), a_ten * math.sin(b_ten)]),
-            pcc_imu=np.array([a_imu * math.cos(b_imu), a_imu * math.sin(b_imu)]),
+            pcc_tendon=_features(a_ten, b_ten),
+            pcc_imu=_features(a_imu, b_imu),
             R_Sb_tip=R_Sb_tip,
-            tip_base_imu_pcc=p_imu,
-            tip_world_imu_pcc=R_W_Sb @ p_imu + p_W_Sb,
-            tip_world_tendon_pcc=R_W_Sb @ p_ten + p_W_Sb,
+            tip_base_imu_pcc=tips[:len(a_imu)],
+            tip_world_imu_pcc=tips_world[0],
+            tip_world_tendon_pcc=tips_world[1],
         )
 
     def build(self, r: Readings, est: ArmEstimate, setpoint: np.ndarray, task: np.ndarray,
               previous_action: np.ndarray) -> np.ndarray:
-        """The flat float32 observation (a fresh array)."""
+        """The flat float32 observations, (N, size) (a fresh array).
+
+        Args:
+            r, est: the readings and their estimate.
+            setpoint: (N, 3) m, the UAV set point.
+            task: (N, k) the task's fields.
+            previous_action: (N, action_dim).
+        """
         parts = (
             r.uav_position - setpoint,
             r.uav_velocity,
-            _canonical(r.uav_quat),
+            canonical_quat(r.uav_quat),
             r.uav_rates,
             r.servo_angles,
             r.tensions,
-            _canonical(_mat_to_quat(est.R_Sb_tip)),
+            kin.mat_to_quat(est.R_Sb_tip),  # w >= 0 already
             r.imu_gyro,
             r.imu_accel,
             est.pcc_tendon,
@@ -179,5 +180,5 @@ class ObservationBuilder:
             task,
             previous_action,
         )
-        obs = np.concatenate(parts).astype(np.float32)
+        obs = np.concatenate(parts, axis=1).astype(np.float32)
         return np.clip(obs, -self.high, self.high, out=obs)

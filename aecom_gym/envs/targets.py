@@ -6,7 +6,7 @@ import numpy as np
 
 
 class BendTargets:
-    """A bend ``(alpha, beta)`` drawn at reset and then every ``period`` seconds.
+    """Per world, a bend ``(alpha, beta)`` drawn at reset and then every ``period`` seconds.
 
     Random by default: ``alpha = max_alpha * sqrt(u)``, u ~ U(0.05, 1), which spreads targets
     evenly over the disk of tip directions, and ``beta ~ U(-pi, pi)``. With ``sequence`` the
@@ -16,9 +16,13 @@ class BendTargets:
         period: s between targets, > 0.
         max_alpha: rad, largest random bend, in (0, 1.6].
         sequence: optional ``[(alpha, beta), ...]`` (rad) to cycle through.
+        num_worlds: worlds, each with its own targets (``alpha``, ``beta`` are (N,)).
     """
 
-    def __init__(self, period: float, max_alpha: float, sequence=None):
+    #: the per-world state (see ``AecomEnv.save_worlds``)
+    state = ("alpha", "beta", "_next", "_count")
+
+    def __init__(self, period: float, max_alpha: float, sequence=None, num_worlds: int = 1):
         if not period > 0:
             raise ValueError(f"target_period must be > 0 s, got {period!r}")
         if not 0 < max_alpha <= 1.6:
@@ -27,21 +31,26 @@ class BendTargets:
         self.sequence = None if sequence is None else [(float(a), float(b)) for a, b in sequence]
         if self.sequence is not None and not self.sequence:
             raise ValueError("target_sequence must not be empty")
-        self.alpha = self.beta = 0.0
-        self._next, self._count = 0.0, 0
+        self.alpha, self.beta = np.zeros(num_worlds), np.zeros(num_worlds)
+        self._next = np.zeros(num_worlds)
+        self._count = np.zeros(num_worlds, dtype=np.int64)
 
-    def reset(self) -> None:
-        self._next, self._count = 0.0, 0
+    def reset(self, w: int) -> None:
+        self._next[w], self._count[w] = 0.0, 0
 
-    def update(self, time_s: float, rng: np.random.Generator) -> bool:
-        """Draw the next target if one is due at ``time_s``; True when it did."""
-        if time_s + 1e-9 < self._next:
-            return False
-        if self.sequence is None:
-            self.alpha = float(self.max_alpha * np.sqrt(rng.uniform(0.05, 1.0)))
-            self.beta = float(rng.uniform(-np.pi, np.pi))
-        else:
-            self.alpha, self.beta = self.sequence[self._count % len(self.sequence)]
-        self._count += 1
-        self._next += self.period
-        return True
+    def update(self, time_s: np.ndarray, rngs: list[np.random.Generator],
+               only: int | None = None) -> np.ndarray:
+        """Draw the next target of every world that is due at ``time_s`` (N,) (of world
+        ``only``, if given); returns the (N,) mask of the worlds that drew one."""
+        due = time_s + 1e-9 >= self._next
+        if only is not None:  # a reset: the other worlds draw at their own steps
+            due &= np.arange(len(due)) == only
+        for w in np.flatnonzero(due):  # one draw from each due world's own generator
+            if self.sequence is None:
+                self.alpha[w] = self.max_alpha * np.sqrt(rngs[w].uniform(0.05, 1.0))
+                self.beta[w] = rngs[w].uniform(-np.pi, np.pi)
+            else:
+                self.alpha[w], self.beta[w] = self.sequence[self._count[w] % len(self.sequence)]
+        self._count += due
+        self._next += due * self.period
+        return due

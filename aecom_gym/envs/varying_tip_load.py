@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
@@ -48,41 +46,50 @@ class VaryingTipLoadEnv(AecomEnv):
     """
 
     task_fields = (("target", 3, 1.0), ("target_error", 3, 2.0))
+    task_state = ("targets.alpha", "targets.beta", "targets._next", "targets._count", "target")
 
     def __init__(self, tip_mass=(0.0, 0.05), target_period: float = 2.5,
-                 max_target_alpha: float = 1.0, **kwargs):
-        self.targets = BendTargets(target_period, max_target_alpha)
-        super().__init__(tip_mass=tip_mass, **kwargs)
+                 max_target_alpha: float = 1.0, num_worlds: int = 1, **kwargs):
+        self.targets = BendTargets(target_period, max_target_alpha, num_worlds=num_worlds)
+        self.target = np.zeros((num_worlds, 3))
+        super().__init__(tip_mass=tip_mass, num_worlds=num_worlds, **kwargs)
 
-    def _task_reset(self) -> None:
-        self.targets.reset()
-        self._task_update()
+    def _task_reset(self, w, data, rng) -> None:
+        self.targets.reset(w)
+        self._task_update(only=w)
 
-    def _task_update(self) -> None:
-        if self.targets.update(self.time_in_episode, self.np_random):
-            self.target = kin.pcc_tip_position(self.targets.alpha, self.targets.beta,
-                                               self.robot.params.arm_length)
+    def _task_update(self, only: int | None = None) -> None:
+        due = self.targets.update(self.time_in_episode, self._rngs, only)
+        if due.any():
+            self.target[due] = kin.pcc_tip_position(self.targets.alpha[due],
+                                                    self.targets.beta[due],
+                                                    self.robot.params.arm_length)
 
     def _task_observation(self, est) -> np.ndarray:
-        return np.concatenate([self.target, self.target - est.tip_base_imu_pcc])
+        return np.concatenate([self.target, self.target - est.tip_base_imu_pcc], axis=1)
 
-    def _tip_error(self) -> float:
-        return float(np.linalg.norm(self.true_arm_pose()[0] - self.target))
+    def _tip_error(self) -> np.ndarray:
+        return _norm(self._tip_in_base() - self.target)
 
-    def _reward_terms(self, est) -> dict[str, float]:
+    def _reward_terms(self, est) -> dict[str, np.ndarray]:
         e = self._tip_error()
-        tracking = 0.5 * math.exp(-((e / 0.05) ** 2)) + 0.5 * math.exp(-((e / 0.01) ** 2))
+        tracking = 0.5 * np.exp(-((e / 0.05) ** 2)) + 0.5 * np.exp(-((e / 0.01) ** 2))
         return {"tracking": tracking, **self._common_terms()}
 
-    def _task_info(self, est) -> dict:
-        true = self.robot.tip_pose(self.data)[0]
+    def _task_info(self, est) -> dict[str, np.ndarray]:
+        true = self._tip_positions()
         return {
             "tip_error_mm": 1e3 * self._tip_error(),
-            "imu_pcc_error_mm": 1e3 * float(np.linalg.norm(est.tip_world_imu_pcc - true)),
-            "tendon_pcc_error_mm": 1e3 * float(np.linalg.norm(est.tip_world_tendon_pcc - true)),
+            "imu_pcc_error_mm": 1e3 * _norm(est.tip_world_imu_pcc - true),
+            "tendon_pcc_error_mm": 1e3 * _norm(est.tip_world_tendon_pcc - true),
         }
 
     def _render_markers(self):
         pb, Rb = self.robot.arm_base_pose(self.data)
-        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.007, 0, 0], pb + Rb @ self.target,
+        return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.007, 0, 0], pb + Rb @ self.target[0],
                  [0.1, 0.9, 0.1, 1])]
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norms of the rows of v (row by row: no BLAS)."""
+    return np.sqrt((v * v).sum(axis=1))

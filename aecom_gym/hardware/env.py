@@ -5,6 +5,11 @@ observation and action spaces of the sim env of the same task ID in ``arm`` mode
 4 tendons + the gripper), and it builds its observation with the sim's own
 ``ObservationBuilder`` and the sim task's own target logic, so every feature matches by
 construction (see ``docs/hardware.md``).
+
+The sim env keeps every piece of per-step state with a leading world axis (a ``gym.make`` env
+has one world, so ``tpl.setpoint`` is (1, 3)) and its observation builder works on such
+batches only. This env is one robot: it keeps its own state unbatched, passes the sim code
+one-row batches and takes row 0 of what comes back.
 """
 
 from __future__ import annotations
@@ -402,9 +407,13 @@ class HardwareAeComEnv(gym.Env):
         tpl.np_random = self.np_random
         task_reset = tpl._task_reset
 
-        def hardware_setpoint_first() -> None:
-            tpl.setpoint = setpoint.copy()
-            task_reset()
+        # the task hook runs per world, after the base reset put the set point at the sim's
+        # UAV start: the task must see the hardware set point instead (circle-trace centres its
+        # circle on it)
+        def hardware_setpoint_first(w: int, data: mujoco.MjData,
+                                    rng: np.random.Generator) -> None:
+            tpl.setpoint[w] = setpoint
+            task_reset(w, data, rng)
 
         tpl._task_reset = hardware_setpoint_first
         try:
@@ -440,13 +449,14 @@ class HardwareAeComEnv(gym.Env):
         t0 = time.perf_counter()
         c, tpl, acts = self.calibration, self.sim_env, self.actions
         raw = np.asarray(action, dtype=np.float64)
-        tpl.time_in_episode = self.time_in_episode
+        # the sim env never steps, so its clock (which the task's targets follow) is ours
+        tpl.time_in_episode[0] = self.time_in_episode
         # the sim's own per-step logic: action validation (clip, NaN check), the task's target
-        # and set-point update, the slew-limited set-point offset of arm+setpoint
-        a = tpl.begin_step(action)
-        setpoint = tpl.setpoint + tpl.setpoint_offset
+        # and set-point update, the slew-limited set-point offset of arm+setpoint; begin_step
+        # takes a batch of worlds, here the one row of ours
+        a = tpl.begin_step(tpl.actions.validate(action)[None])[0]
         if self.setpoint_sink is not None:
-            self.setpoint_sink(setpoint.copy(), np.array(tpl._reference_velocity, float))
+            self.setpoint_sink(self._setpoint(), tpl._reference_velocity[0].copy())
         desired = acts.spool_goals(a) * c.steps_per_metre
         res = self.filter(desired, self._tensions)
         steps = c.servo_steps(res.command)
@@ -559,16 +569,17 @@ class HardwareAeComEnv(gym.Env):
         q = np.empty(4)
         mujoco.mju_mulQuat(q, np.asarray(c.imu_reference_quat, float),
                            np.asarray(sample.quat, float))
+        # the observation builder works on batches of worlds: one row, ours
         return Readings(
-            uav_position=np.asarray(uav.position, float),
-            uav_velocity=np.asarray(uav.velocity, float),
-            uav_quat=np.asarray(uav.quat, float),
-            uav_rates=np.asarray(uav.body_rates, float),
-            servo_angles=c.servo_angles(present),
-            tensions=self._tensions_of(sample),
-            imu_quat=q,
-            imu_gyro=np.array(sample.gyro, dtype=float),
-            imu_accel=np.array(sample.accel, dtype=float),
+            uav_position=_one_row(uav.position),
+            uav_velocity=_one_row(uav.velocity),
+            uav_quat=_one_row(uav.quat),
+            uav_rates=_one_row(uav.body_rates),
+            servo_angles=_one_row(c.servo_angles(present)),
+            tensions=_one_row(self._tensions_of(sample)),
+            imu_quat=_one_row(q),
+            imu_gyro=_one_row(sample.gyro),
+            imu_accel=_one_row(sample.accel),
         )
 
     def _observation(self, readings: Readings, est) -> np.ndarray:
@@ -582,35 +593,46 @@ class HardwareAeComEnv(gym.Env):
             d.qpos[self._finger_qpos] = self.actions.gripper_opening(self.previous_action)
             mujoco.mj_kinematics(tpl.model, d)
         task = tpl._task_observation(est)
-        setpoint = tpl.setpoint + tpl.setpoint_offset
-        return self.observer.build(readings, est, setpoint, task, self.previous_action)
+        obs = self.observer.build(readings, est, tpl.setpoint + tpl.setpoint_offset, task,
+                                  self.previous_action[None])
+        return obs[0]
+
+    def _setpoint(self) -> np.ndarray:
+        """(3,) the task's UAV set point (plus the arm+setpoint offset), m, world."""
+        tpl = self.sim_env
+        return tpl.setpoint[0] + tpl.setpoint_offset[0]
 
     def _reward_terms(self, readings: Readings) -> dict[str, float]:
         """The sim's shared terms on the measured state; ground-truth terms are 0."""
         tpl = self.sim_env
-        tpl._was_slack = self._was_slack.copy()
-        tpl._action_change = self._action_change.copy()
+        # the sim computes its shared terms from its world-0 state: put ours there
+        tpl._was_slack[0] = self._was_slack
+        tpl._action_change[0] = self._action_change
         if tpl.robot.ids.root_qpos is not None:
-            tpl.data.qpos[0:3] = readings.uav_position
+            tpl.data.qpos[0:3] = readings.uav_position[0]  # seen by tpl.physics.qpos[0]
         terms = dict.fromkeys(self._truth_terms, 0.0)
-        terms.update(tpl._common_terms())
+        terms.update({k: float(v[0]) for k, v in tpl._common_terms().items()})
         return terms
 
     def _info(self, readings, est, terms, feedback, alarms, stale) -> dict[str, Any]:
-        tpl = self.sim_env
         info: dict[str, Any] = {f"reward_{k}": float(v) for k, v in terms.items()}
         info.update(
             present_steps=np.array([feedback[i].position for i in self._ids]),
-            tension=readings.tensions.copy(),
+            tension=readings.tensions[0].copy(),
             slack=self._was_slack.copy(),
             slack_time=self.slack_time.copy(),
             slack_events=self.slack_events.copy(),
             servo_alarms=alarms,
             feedback_stale=bool(stale),
             safety_stop=None,
-            tip_pos_imu_pcc=est.tip_world_imu_pcc.copy(),
-            tip_pos_tendon_pcc=est.tip_world_tendon_pcc.copy(),
-            uav_position=readings.uav_position.copy(),
-            setpoint=tpl.setpoint + tpl.setpoint_offset,
+            tip_pos_imu_pcc=est.tip_world_imu_pcc[0].copy(),
+            tip_pos_tendon_pcc=est.tip_world_tendon_pcc[0].copy(),
+            uav_position=readings.uav_position[0].copy(),
+            setpoint=self._setpoint(),
         )
         return info
+
+
+def _one_row(x) -> np.ndarray:
+    """``x`` as a float (1, k) batch: one world's row for the sim's batched code."""
+    return np.array(x, dtype=float).reshape(1, -1)

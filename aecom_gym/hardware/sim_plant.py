@@ -208,7 +208,7 @@ class SimulatedAecomPlant:
         self._apply_torque_state(np.ones(4, dtype=bool))
         if self.env is not None:
             self.env.reset(seed=seed)
-            self.setpoint = self.env.setpoint.copy()
+            self.setpoint = self.env.setpoint[0].copy()  # the sim env's world axis: one world
         else:
             mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
             mujoco.mj_forward(m, d)
