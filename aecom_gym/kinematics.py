@@ -29,8 +29,6 @@ negative lengths, non-positive radius.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -602,44 +600,77 @@ def imu_pcc_tip_pose(
     return T[..., :3, 3], T[..., :3, :3]
 
 
-# --- scalar fast paths ----------------------------------------------------------------------------
-# The env evaluates both estimators once per control step on single values, where numpy's
-# per-call overhead dominates. These are the same equations on Python floats, without input
-# validation (the env's inputs are finite by construction); tests/test_kinematics.py checks them
-# against the vectorised functions above.
+# --- unchecked fast paths ------------------------------------------------------------------------
+# The envs evaluate these every control step for every world (rows of a leading axis), where the
+# input validation above would cost more than the equations. They are the same equations
+# without it (the envs' inputs are finite by construction), each a few numpy calls;
+# tests/test_kinematics.py checks them against the validated functions.
 
 
-def _plane_angle_scalar(y: float, x: float, alpha: float) -> float:
-    if alpha < _BETA_EPS:
-        return 0.0
-    beta = math.atan2(y, x)
-    return math.pi if beta == -math.pi else beta
+def _bilinear_table(terms: list[tuple[int, int, int, float]], shape: tuple[int, ...]) -> Array:
+    table = np.zeros(shape)
+    for i, j, k, value in terms:
+        table[i, j, k] += value
+    return table
 
 
-def pcc_from_rotation_scalar(R: NDArray) -> tuple[float, float]:
-    """``pcc_from_rotation`` for one (3, 3) rotation, on floats (no validation)."""
-    r13, r23, r33 = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
-    alpha = math.atan2(math.hypot(r13, r23), r33)
-    return alpha, _plane_angle_scalar(r23, r13, alpha)
+# (a (x) b)_k = sum_ij a_i b_j _HAMILTON[i, j, k], (w, x, y, z) order
+_HAMILTON = _bilinear_table(
+    [(0, 0, 0, 1), (1, 1, 0, -1), (2, 2, 0, -1), (3, 3, 0, -1),
+     (0, 1, 1, 1), (1, 0, 1, 1), (2, 3, 1, 1), (3, 2, 1, -1),
+     (0, 2, 2, 1), (1, 3, 2, -1), (2, 0, 2, 1), (3, 1, 2, 1),
+     (0, 3, 3, 1), (1, 2, 3, 1), (2, 1, 3, -1), (3, 0, 3, 1)], (4, 4, 4))  # fmt: skip
+_CONJ_HAMILTON = _HAMILTON * np.array([1.0, -1.0, -1.0, -1.0])[:, None, None]  # a* (x) b
+# R(q)_rc |q|^2 = sum_ij q_i q_j _ROTATION[i, j, 3 r + c]: every entry is a quadratic form
+_ROTATION = _bilinear_table(
+    [(0, 0, 0, 1), (1, 1, 0, 1), (2, 2, 0, -1), (3, 3, 0, -1),
+     (1, 2, 1, 1), (2, 1, 1, 1), (0, 3, 1, -1), (3, 0, 1, -1),
+     (1, 3, 2, 1), (3, 1, 2, 1), (0, 2, 2, 1), (2, 0, 2, 1),
+     (1, 2, 3, 1), (2, 1, 3, 1), (0, 3, 3, 1), (3, 0, 3, 1),
+     (0, 0, 4, 1), (1, 1, 4, -1), (2, 2, 4, 1), (3, 3, 4, -1),
+     (2, 3, 5, 1), (3, 2, 5, 1), (0, 1, 5, -1), (1, 0, 5, -1),
+     (1, 3, 6, 1), (3, 1, 6, 1), (0, 2, 6, -1), (2, 0, 6, -1),
+     (2, 3, 7, 1), (3, 2, 7, 1), (0, 1, 7, 1), (1, 0, 7, 1),
+     (0, 0, 8, 1), (1, 1, 8, -1), (2, 2, 8, -1), (3, 3, 8, 1)], (4, 4, 9))  # fmt: skip
+_AXIS = np.ascontiguousarray(_ROTATION[:, :, 2::3])  # the third column: the rotated z axis
 
 
-def pcc_from_tendons_scalar(dl: NDArray, radius: float) -> tuple[float, float]:
-    """``pcc_from_tendons`` for one (4,) displacement vector, on floats (no validation)."""
-    k = 0.5 / radius
-    c = (float(dl[2]) - float(dl[0])) * k
-    s = (float(dl[1]) - float(dl[3])) * k
-    alpha = math.hypot(c, s)
-    return alpha, _plane_angle_scalar(s, c, alpha)
+def quat_multiply_unchecked(a: Array, b: Array) -> Array:
+    """``quat_multiply`` without validation: one einsum, (..., 4) (inputs broadcast)."""
+    return np.einsum("...i,...j,ijk->...k", a, b, _HAMILTON)
 
 
-def pcc_tip_position_scalar(alpha: float, beta: float, length: float) -> NDArray:
-    """``pcc_tip_position`` for single values, on floats (no validation); shape (3,)."""
-    if abs(alpha) < _TAYLOR_ALPHA:
-        a2 = alpha * alpha
-        f_sin = (a2 * (a2 - 20.0) + 120.0) / 120.0
-        f_vers = alpha * (a2 * (a2 - 30.0) + 360.0) / 720.0
-    else:
-        h = math.sin(0.5 * alpha)
-        f_sin, f_vers = math.sin(alpha) / alpha, 2.0 * h * h / alpha
-    radial = length * f_vers
-    return np.array([radial * math.cos(beta), radial * math.sin(beta), length * f_sin])
+def quat_conj_multiply_unchecked(a: Array, b: Array) -> Array:
+    """``conj(a) (x) b`` without validation: the rotation from frame a to frame b, in a."""
+    return np.einsum("...i,...j,ijk->...k", a, b, _CONJ_HAMILTON)
+
+
+def quat_to_mat_unchecked(q: Array) -> Array:
+    """``quat_to_mat`` without validation, (..., 3, 3); a non-unit q gives R(q / |q|)."""
+    R = np.einsum("...i,...j,ijk->...k", q, q, _ROTATION)
+    R /= np.einsum("...i,...i->...", q, q)[..., None]
+    return R.reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_axis_unchecked(q: Array) -> Array:
+    """``|q|^2 R(q) e_z``, (..., 3): the direction of the rotated z axis, unnormalised."""
+    return np.einsum("...i,...j,ijk->...k", q, q, _AXIS)
+
+
+def pcc_from_axis_unchecked(z: Array) -> tuple[Array, Array]:
+    """``pcc_from_rotation`` from the tip axis ``R[..., :, 2]`` alone (any positive scale)."""
+    alpha = np.arctan2(np.hypot(z[..., 0], z[..., 1]), z[..., 2])
+    return alpha, _plane_angle(z[..., 1], z[..., 0], alpha)
+
+
+def pcc_from_tendons_unchecked(dl: Array, radius: float) -> tuple[Array, Array]:
+    """``pcc_from_tendons`` without validation."""
+    return _from_tendons(dl, np.asarray(radius))
+
+
+def pcc_tip_position_unchecked(alpha: Array, beta: Array, length: float) -> Array:
+    """``pcc_tip_position`` without validation, for arrays of one shape ``(...)``."""
+    p = np.empty(alpha.shape + (3,))
+    _fill_position(p, alpha, np.cos(beta), np.sin(beta), np.sin(alpha), _versine(alpha),
+                   np.asarray(length))
+    return p

@@ -516,21 +516,29 @@ def test_non_physical_values_raise(call, match):
         call()
 
 
-def test_scalar_fast_paths_equal_vectorised():
+def test_unchecked_fast_paths_equal_validated_functions():
     rng = np.random.default_rng(42)
-    for alpha in [0.0, 1e-9, 5e-3, 1e-2, 0.3, 1.2, 2.5]:
-        for beta in [-np.pi, -2.0, 0.0, 0.7, np.pi]:
-            p = kin.pcc_tip_position_scalar(alpha, beta, 0.2)
-            np.testing.assert_allclose(p, kin.pcc_tip_position(alpha, beta, 0.2), rtol=1e-13,
-                                       atol=1e-16)
-            R = kin.pcc_tip_rotation(alpha, beta)
-            np.testing.assert_allclose(kin.pcc_from_rotation_scalar(R),
-                                       kin.pcc_from_rotation(R), rtol=1e-13, atol=1e-15)
-    for _ in range(200):
-        dl = rng.normal(0, 0.01, 4)
-        np.testing.assert_allclose(kin.pcc_from_tendons_scalar(dl, 0.016),
-                                   kin.pcc_from_tendons(dl, 0.016), rtol=1e-13, atol=1e-15)
-    assert kin.pcc_from_tendons_scalar(np.zeros(4), 0.016) == (0.0, 0.0)
+    alpha, beta = np.meshgrid([0.0, 1e-9, 5e-3, 1e-2, 0.3, 1.2, 2.5],
+                              [-np.pi, -2.0, 0.0, 0.7, np.pi])
+    alpha, beta = alpha.ravel(), beta.ravel()
+    np.testing.assert_allclose(kin.pcc_tip_position_unchecked(alpha, beta, 0.2),
+                               kin.pcc_tip_position(alpha, beta, 0.2), rtol=1e-13, atol=1e-16)
+    R = kin.pcc_tip_rotation(alpha, beta)
+    np.testing.assert_allclose(kin.pcc_from_axis_unchecked(3.0 * R[:, :, 2]),
+                               kin.pcc_from_rotation(R), rtol=1e-13, atol=1e-15)
+    dl = rng.normal(0, 0.01, (200, 4))
+    np.testing.assert_allclose(kin.pcc_from_tendons_unchecked(dl, 0.016),
+                               kin.pcc_from_tendons(dl, 0.016), rtol=1e-13, atol=1e-15)
+    a, b = rng.normal(size=(2, 50, 4))
+    np.testing.assert_allclose(kin.quat_multiply_unchecked(a, b), kin.quat_multiply(a, b),
+                               rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(kin.quat_conj_multiply_unchecked(a, b),
+                               kin.quat_multiply(kin.quat_conjugate(a), b), rtol=1e-13,
+                               atol=1e-14)
+    np.testing.assert_allclose(kin.quat_to_mat_unchecked(a), kin.quat_to_mat(a), atol=1e-14)
+    np.testing.assert_allclose(kin.quat_axis_unchecked(a),
+                               kin.quat_to_mat(a)[:, :, 2] * (a * a).sum(axis=1)[:, None],
+                               rtol=1e-12, atol=1e-14)
 
 
 def test_quat_multiply_matches_rotation_product():

@@ -6,6 +6,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import aecom_gym
+import aecom_gym.vector
 
 
 def single_rollout(env_id, seed, actions, **kwargs):
@@ -88,3 +89,131 @@ def test_sb3_adapter_trains_ppo():
     obs = venv.reset()
     assert obs.shape == (2, 46)
     venv.close()
+
+
+def crash_world_zero_actions(steps, n, dim, hover):
+    """Rotors-mode actions: world 0 cuts its thrust at step 5 (it crashes, terminated, while
+    the others fly on), so the worlds' episodes end at different steps."""
+    rng = np.random.default_rng(1)
+    a = (2 * hover - 1 + rng.normal(0, 0.01, (steps, n, dim))).astype(np.float32)
+    a[:, :, 4:] = rng.uniform(-0.5, 0.5, (steps, n, dim - 4))
+    a[5:, 0, :4] = -1.0
+    return a
+
+
+def test_vector_env_equals_single_envs_when_episodes_end_at_different_steps():
+    env_id, n, steps, seed = "AeCoM/varying-tip-load-v0", 3, 70, 11
+    kwargs = {"action_mode": "rotors", "max_episode_steps": 60}
+    venv = aecom_gym.vector.AecomVectorEnv(env_id, num_envs=n, **kwargs)
+    u = venv.env
+    actions = crash_world_zero_actions(steps, n, venv.single_action_space.shape[0],
+                                       u.robot.hover_thrust() / u.actions.max_thrust)
+    venv.reset(seed=seed)
+    got = [venv.step(actions[t]) for t in range(steps)]
+    first_end = [next(t for t in range(steps) if got[t][2][i] or got[t][3][i])
+                 for i in range(n)]
+    assert first_end[0] < 40 and got[first_end[0]][2][0]  # world 0 crashed: terminated
+    assert min(first_end[1:]) >= 59  # the others ran to the time limit
+    for i in range(n):
+        ref = single_rollout(env_id, seed + i, actions[:, i], **kwargs)
+        for t, (o, r, term, trunc) in enumerate(ref):
+            np.testing.assert_array_equal(got[t][0][i], o, err_msg=f"world {i} step {t}")
+            assert (got[t][1][i], got[t][2][i], got[t][3][i]) == (r, term, trunc)
+    venv.close()
+
+
+def test_same_step_autoreset_equals_single_envs():
+    env_id, n, steps, seed = "AeCoM/hover-bend-v0", 2, 30, 3
+    venv = aecom_gym.vector.AecomVectorEnv(env_id, num_envs=n, max_episode_steps=12,
+                                           autoreset_mode=AutoresetMode.SAME_STEP)
+    actions = np.random.default_rng(2).uniform(-1, 1, (steps, n, 4)).astype(np.float32)
+    venv.reset(seed=seed)
+    got = [venv.step(actions[t]) for t in range(steps)]
+    for i in range(n):
+        env = gym.make(env_id, max_episode_steps=12)
+        env.reset(seed=seed + i)
+        for t in range(steps):
+            o, r, term, trunc, _ = env.step(actions[t, i])
+            obs, rew, vterm, vtrunc, info = got[t]
+            assert (rew[i], vterm[i], vtrunc[i]) == (r, term, trunc)
+            if term or trunc:  # the step's own observation moves to final_obs
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                o, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], o, err_msg=f"world {i} step {t}")
+
+
+def test_per_world_work_is_one_batched_call_per_step(monkeypatch):
+    """The flight controller and the estimators run once per tick for all worlds (N rows),
+    not once per world."""
+    from aecom_gym.control.flight import SlidingModeFlightController
+    from aecom_gym.envs.observation import ObservationBuilder
+
+    calls = {"flight": [], "estimate": []}
+    flight, estimate = SlidingModeFlightController.__call__, ObservationBuilder.estimate
+
+    def counting_flight(self, position, *args, **kwargs):
+        calls["flight"].append(np.shape(position))
+        return flight(self, position, *args, **kwargs)
+
+    def counting_estimate(self, readings):
+        calls["estimate"].append(readings.uav_position.shape)
+        return estimate(self, readings)
+
+    monkeypatch.setattr(SlidingModeFlightController, "__call__", counting_flight)
+    monkeypatch.setattr(ObservationBuilder, "estimate", counting_estimate)
+    n = 4
+    venv = aecom_gym.vector.AecomVectorEnv("AeCoM/circle-trace-v0", num_envs=n)
+    venv.reset(seed=0)
+    for _ in range(5):
+        venv.step(np.zeros((n, 4), np.float32))
+    assert calls["flight"] == [(n, 3)] * 5 * venv.env.flight_ticks
+    assert calls["estimate"] == [(n, 3)] * 6  # reset, then one per step
+    venv.close()
+
+
+def test_batched_building_blocks_do_not_depend_on_batch_size():
+    """Each world's estimate and thrusts are the same bits whether computed alone or with
+    others (what makes the vector env equal single envs)."""
+    env = gym.make("AeCoM/hover-bend-v0").unwrapped
+    rng = np.random.default_rng(5)
+    n = 7
+    q = rng.normal(size=(n, 4))
+    readings = aecom_gym.envs.observation.Readings(
+        uav_position=rng.normal(size=(n, 3)), uav_velocity=rng.normal(size=(n, 3)),
+        uav_quat=q / np.linalg.norm(q, axis=1, keepdims=True),
+        uav_rates=rng.normal(size=(n, 3)), servo_angles=rng.normal(0, 0.3, (n, 4)),
+        tensions=rng.uniform(0, 10, (n, 4)), imu_quat=np.roll(q, 1, axis=1),
+        imu_gyro=rng.normal(size=(n, 3)), imu_accel=rng.normal(size=(n, 3)))
+    together = env.observer.estimate(readings)
+    for i in range(n):
+        alone = env.observer.estimate(aecom_gym.envs.observation.Readings(
+            **{k: v[i:i + 1] for k, v in vars(readings).items()}))
+        for k, v in vars(together).items():
+            np.testing.assert_array_equal(v[i:i + 1], getattr(alone, k), err_msg=k)
+
+    from aecom_gym.control.flight import FlightParams, SlidingModeFlightController
+
+    fc = SlidingModeFlightController(FlightParams.from_model(env.model))
+    fc.reset(np.full(n, fc.initial_mass))
+    args = (rng.normal(0, 0.1, (n, 3)) + [0, 0, 1], rng.normal(0, 0.5, (n, 3)),
+            readings.uav_quat, rng.normal(0, 2, (n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1)),
+            rng.normal(0, 0.5, (n, 3)))
+    thrusts = fc(*args, dt=0.02)
+    for i in range(n):
+        one = SlidingModeFlightController(FlightParams.from_model(env.model))
+        one.reset(np.full(1, one.initial_mass))
+        np.testing.assert_array_equal(one(*(x[i:i + 1] for x in args), dt=0.02), thrusts[i:i + 1])
+
+
+def test_multi_world_env_refuses_the_one_world_api_and_bad_counts():
+    env = aecom_gym.envs.HoverBendEnv(num_worlds=2)
+    with pytest.raises(RuntimeError, match="AecomVectorEnv"):
+        env.reset(seed=0)
+    with pytest.raises(ValueError, match="num_worlds"):
+        aecom_gym.envs.HoverBendEnv(num_worlds=0)
+    with pytest.raises(ValueError, match="num_envs"):
+        aecom_gym.vector.AecomVectorEnv("AeCoM/hover-bend-v0", num_envs=0)
+    venv = aecom_gym.vector.AecomVectorEnv("AeCoM/hover-bend-v0", num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="world 1 must be finite"):
+        venv.step(np.array([[0, 0, 0, 0], [0, np.nan, 0, 0]], np.float32))

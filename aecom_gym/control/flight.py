@@ -389,7 +389,8 @@ class SlidingModeFlightController:
         """kg: the current mass estimate, (N,) after batched calls, a float after unbatched."""
         if self._m_hat is None:
             return self._m_init if np.ndim(self._m_init) == 0 else self._m_init.copy()
-        return self._m_hat.copy() if self._batched else float(self._m_hat[0])
+        batched = self._batched or len(self._m_hat) > 1  # (reset with N values: batched)
+        return self._m_hat.copy() if batched else float(self._m_hat[0])
 
     # --- the loops ---------------------------------------------------------------------------
 

@@ -96,7 +96,7 @@ class ActionMap:
         Raises:
             ValueError: wrong shape, or NaN/inf entries (naming the world in a batch).
         """
-        a = np.asarray(action, dtype=np.float64)
+        a = np.array(action, dtype=np.float64)
         shape = (self.dim,) if num_worlds is None else (num_worlds, self.dim)
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape} in mode {self.mode!r}, "
@@ -108,4 +108,4 @@ class ActionMap:
             bad = int(np.flatnonzero(~finite.all(axis=1))[0])
             raise ValueError(f"action of world {bad} must be finite (no NaN or inf), "
                              f"got {a[bad].tolist()}")
-        return np.clip(a, -1.0, 1.0)
+        return np.maximum(np.minimum(a, 1.0, out=a), -1.0, out=a)  # a is a fresh copy

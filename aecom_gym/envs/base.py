@@ -28,7 +28,15 @@ from aecom_gym.envs.config import (
 )
 from aecom_gym.envs.observation import ArmEstimate, ArmGeometry, ObservationBuilder, Readings
 from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
-from aecom_gym.envs.sensing import NOISE, NOISE_DIM, mean_rate, noise_scale, rotate_quat
+from aecom_gym.envs.sensing import (
+    ADDITIVE,
+    ATTITUDES,
+    NOISE,
+    NOISE_DIM,
+    mean_rate,
+    noise_scale,
+    rotate_quat,
+)
 from aecom_gym.model import Robot, load_model, payload_inertia
 
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
@@ -85,7 +93,7 @@ class AecomEnv(gym.Env):
                   "_reference_velocity", "time_in_episode", "_servo_goal", "_servo_queue",
                   "_servo_delay", "_gyro_bias", "previous_action", "_action_change",
                   "_warnings0", "slack_time", "slack_events", "_tension", "_was_slack",
-                  "_prev_tip_quat", "_has_prev_tip", "_last_obs", "tip_mass", "_tendon_k")
+                  "_prev_tip_quat", "_last_obs", "tip_mass", "_tendon_k")
 
     def __init__(
         self,
@@ -180,9 +188,12 @@ class AecomEnv(gym.Env):
         # sensor columns read every step, gathered with one index
         s = ids.sensor
         self._sensor_cols = np.r_[s["imu_tip_quat"], s["imu_body_quat"], s["imu_body_gyro"],
-                                  s["imu_tip_accel"], s["imu_tip_gyro"]]
+                                  s["imu_tip_accel"]]
+        self._position_cols = np.r_[0:3, ids.spool_qpos]  # UAV position (free joint), spools
+        self._steps_per_rad = p.steps_per_rev / (2 * np.pi)
         self._max_delay = int(self.randomization.servo_delay_steps[1])
         self._rngs = [None] * n
+        self._worlds = np.arange(n)
         self._allocate_state(n)
         self.render_mode = render_mode
         self.render_size = render_size
@@ -202,7 +213,7 @@ class AecomEnv(gym.Env):
         self._action_change = np.zeros((n, dim))
         self.slack_events = np.zeros((n, 4), dtype=np.int64)
         self._was_slack = np.zeros((n, 4), dtype=bool)
-        self._has_prev_tip = np.zeros(n, dtype=bool)
+        self._noise = np.zeros((n, NOISE_DIM))
         self._warnings0 = np.zeros(n, dtype=np.int64)
         self._last_obs = np.zeros((n, nobs), dtype=np.float32)
         self.time_in_episode = np.zeros(n)
@@ -315,7 +326,7 @@ class AecomEnv(gym.Env):
             self._warnings0[w] = self.physics.warning_counts()[w]
         self._tension[worlds] = self._tensions()[worlds]
         self._was_slack[worlds] = self._tension[worlds] < self.robot.params.slack_threshold
-        self._has_prev_tip[worlds] = False
+        self._prev_tip_quat[worlds] = self.physics.sensordata[worlds][:, self._sensor_cols[:4]]
         readings = self._read_sensors()
         est = self.observer.estimate(readings)
         obs = self._observation(readings, est)
@@ -353,8 +364,9 @@ class AecomEnv(gym.Env):
         tick = self.substeps * self.timestep
         servo_step = p.servo_max_speed * p.spool_radius * tick
         # each world's servo command from its own bus delay ago
-        target = self._servo_queue[np.arange(self.num_worlds), self._max_delay - self._servo_delay]
-        self._servo_goal += np.clip(target - self._servo_goal, -servo_step, servo_step)
+        target = self._servo_queue[self._worlds, self._max_delay - self._servo_delay]
+        move = np.minimum(target - self._servo_goal, servo_step)
+        self._servo_goal += np.maximum(move, -servo_step, out=move)
         ctrl = self.physics.ctrl
         ctrl[:, ids.servo_actuators] = self._servo_goal
         ctrl[:, ids.rotor_actuators] = self._rotor_command(a, tick)
@@ -376,20 +388,27 @@ class AecomEnv(gym.Env):
         self._action_change = a - self.previous_action
         self.previous_action = a
         diverged = self._diverged()
+        any_diverged = bool(diverged.any())
         # a diverged world's numbers may overflow; they are replaced below
-        with np.errstate(all="ignore") if diverged.any() else contextlib.nullcontext():
-            self._tension = np.where(diverged[:, None], 0.0, self._tensions())
+        with np.errstate(all="ignore") if any_diverged else contextlib.nullcontext():
+            self._tension = self._tensions()
             self._track_slack()
-            readings = self._read_sensors(sanitize=diverged.any())
+            readings = self._read_sensors(sanitize=any_diverged)
             est = self.observer.estimate(readings)
             obs = self._observation(readings, est)
             terms = self._reward_terms(est)
             reward = sum(terms.values())
             terminated = self._crashed() | self._task_terminated() | diverged
             info = self._info(est, terms, diverged)
-        obs[diverged] = self._last_obs[diverged]
+        if any_diverged:  # the last good observation, reward 0, no tension or slack reported
+            obs[diverged] = self._last_obs[diverged]
+            reward = np.where(diverged, 0.0, reward)
+            for k in terms:
+                info[f"reward_{k}"] = np.where(diverged, 0.0, info[f"reward_{k}"])
+            info["tension"][diverged] = 0.0
+            info["slack"][diverged] = False
         self._last_obs = obs
-        return obs.copy(), np.where(diverged, 0.0, reward), terminated, info
+        return obs.copy(), reward, terminated, info
 
     # ----------------------------------------------------------------- per-world state
     def save_worlds(self, worlds: np.ndarray) -> dict:
@@ -483,36 +502,47 @@ class AecomEnv(gym.Env):
         return self._tendon_k * np.maximum(stretch, 0.0)
 
     def _read_sensors(self, sanitize: bool = False) -> Readings:
-        ph, rb, n = self.physics, self.robot, self.noise
+        ph, rb = self.physics, self.robot
         # one standard-normal draw per world and step, from the world's own generator
-        z = np.stack([rng.standard_normal(NOISE_DIM) for rng in self._rngs]) * self._noise_scale
-        spools = ph.qpos[:, rb.ids.spool_qpos] / rb.params.spool_radius
-        if n.servo_quantisation:
-            per_step = 2 * np.pi / rb.params.steps_per_rev
-            spools = np.rint(spools / per_step) * per_step
-        self._gyro_bias += z[:, NOISE["gyro_bias_walk"]]
-        sensors = ph.sensordata[:, self._sensor_cols]  # one gather (columns: _sensor_cols)
-        state = np.concatenate([ph.qpos[:, 0:3], ph.qvel[:, 0:3]], axis=1)
+        for w, rng in enumerate(self._rngs):
+            rng.standard_normal(out=self._noise[w])
+        z = self._noise * self._noise_scale  # (N, NOISE_DIM), channels: sensing.NOISE
+        sensors = ph.sensordata[:, self._sensor_cols]  # [tip quat, body quat, gyro, accel]
+        position = ph.qpos[:, self._position_cols]  # [UAV position, spools]
+        velocity = ph.qvel[:, 0:3]
         if sanitize:  # a diverged world: keep its numbers finite (its outputs are discarded)
-            sensors, state = _finite_readings(sensors), np.nan_to_num(state, posinf=0, neginf=0)
+            sensors = _finite_readings(sensors)
+            position, velocity = (np.nan_to_num(x, posinf=0, neginf=0)
+                                  for x in (position, velocity))
+        spools = position[:, 3:7] * (1.0 / rb.params.spool_radius)
+        if self.noise.servo_quantisation:  # the encoder's steps
+            spools = np.rint(spools * self._steps_per_rad) * (1.0 / self._steps_per_rad)
         tip_quat = sensors[:, 0:4]
         # The MPU9250's digital low-pass filter, modelled as the mean rate over the control
         # period: an instantaneous sample would alias the arm's ringing between servo steps.
-        # Right after reset there is no previous sample: the instantaneous gyro then.
-        tip_rate = np.where(self._has_prev_tip[:, None],
-                            mean_rate(tip_quat, self._prev_tip_quat, self.dt), sensors[:, 14:17])
+        # (After a reset the previous sample is the current one: the arm starts at rest.)
+        tip_rate = mean_rate(tip_quat, self._prev_tip_quat, self.dt)
         self._prev_tip_quat = tip_quat
-        self._has_prev_tip[:] = True
+        self._gyro_bias += z[:, NOISE["gyro_bias_walk"]]
+        # the additive readings packed in the noise's channel order: one add for all
+        packed = np.concatenate([position[:, 0:3], velocity, sensors[:, 8:11], self._tension,
+                                 tip_rate + self._gyro_bias, sensors[:, 11:14]], axis=1)
+        packed += z[:, :ADDITIVE]
+        tensions = packed[:, NOISE["tensions"]]
+        np.maximum(tensions, 0.0, out=tensions)
+        # both attitudes (tip, body) rotated by their noise in one call
+        n = self.num_worlds
+        quats = rotate_quat(sensors[:, 0:8].reshape(n, 2, 4), z[:, ATTITUDES].reshape(n, 2, 3))
         return Readings(
-            uav_position=state[:, 0:3] + z[:, NOISE["uav_position"]],
-            uav_velocity=state[:, 3:6] + z[:, NOISE["uav_velocity"]],
-            uav_quat=rotate_quat(sensors[:, 4:8], z[:, NOISE["uav_attitude"]]),
-            uav_rates=sensors[:, 8:11] + z[:, NOISE["uav_rates"]],
+            uav_position=packed[:, NOISE["uav_position"]],
+            uav_velocity=packed[:, NOISE["uav_velocity"]],
+            uav_quat=quats[:, 1],
+            uav_rates=packed[:, NOISE["uav_rates"]],
             servo_angles=spools,
-            tensions=np.maximum(self._tension + z[:, NOISE["tensions"]], 0.0),
-            imu_quat=rotate_quat(tip_quat, z[:, NOISE["imu_attitude"]]),
-            imu_gyro=tip_rate + self._gyro_bias + z[:, NOISE["imu_gyro"]],
-            imu_accel=sensors[:, 11:14] + z[:, NOISE["imu_accel"]],
+            tensions=tensions,
+            imu_quat=quats[:, 0],
+            imu_gyro=packed[:, NOISE["imu_gyro"]],
+            imu_accel=packed[:, NOISE["imu_accel"]],
         )
 
     def _observation(self, readings: Readings, est: ArmEstimate) -> np.ndarray:
@@ -579,11 +609,10 @@ class AecomEnv(gym.Env):
 
     def _info(self, est: ArmEstimate, terms: dict[str, np.ndarray],
               diverged: np.ndarray) -> dict[str, np.ndarray]:
-        info: dict[str, np.ndarray] = {f"reward_{k}": np.where(diverged, 0.0, v)
-                                       for k, v in terms.items()}
-        info["diverged"] = diverged.copy()
+        info: dict[str, np.ndarray] = {f"reward_{k}": v for k, v in terms.items()}
+        info["diverged"] = diverged
         info["tension"] = self._tension.copy()
-        info["slack"] = self._was_slack & ~diverged[:, None]
+        info["slack"] = self._was_slack.copy()
         info["slack_time"] = self.slack_time.copy()
         info["slack_events"] = self.slack_events.copy()
         info["tip_mass"] = self.tip_mass.copy()

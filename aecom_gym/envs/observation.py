@@ -83,7 +83,7 @@ class ArmEstimate:
 
     pcc_tendon: np.ndarray  # (N, 2) alpha cos beta, alpha sin beta
     pcc_imu: np.ndarray  # (N, 2)
-    R_Sb_tip: np.ndarray  # (N, 3, 3) tip IMU attitude relative to the arm base
+    tip_quat: np.ndarray  # (N, 4) tip IMU attitude relative to the arm base, w >= 0
     tip_base_imu_pcc: np.ndarray  # (N, 3) m, arm base frame
     tip_world_imu_pcc: np.ndarray  # (N, 3) m, world
     tip_world_tendon_pcc: np.ndarray  # (N, 3) m, world
@@ -104,7 +104,10 @@ def canonical_quat(q: np.ndarray) -> np.ndarray:
 
 
 def _features(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    return np.stack([alpha * np.cos(beta), alpha * np.sin(beta)], axis=1)
+    out = np.empty((len(alpha), 2))
+    out[:, 0] = alpha * np.cos(beta)
+    out[:, 1] = alpha * np.sin(beta)
+    return out
 
 
 class ObservationBuilder:
@@ -128,28 +131,36 @@ class ObservationBuilder:
         self.size = sum(size for _, size, _ in self.fields)
         self.high = np.concatenate([np.full(size, bound) for _, size, bound in self.fields])
         self.high = self.high.astype(np.float32)
-        self._R_U_Sb = np.ascontiguousarray(geometry.T_U_Sb[:3, :3])
-        self._p_U_Sb = geometry.T_U_Sb[:3, 3].copy()
+        R_U_Sb, p_U_Sb = geometry.T_U_Sb[:3, :3], geometry.T_U_Sb[:3, 3]
+        self._q_U_Sb = kin.mat_to_quat(R_U_Sb)
+        # p_W_Sb = R_W_U p_U_Sb + p = R_W_Sb (R_U_Sb^T p_U_Sb) + p: one rotation for all points
+        self._p_Sb_U = R_U_Sb.T @ p_U_Sb
 
     def estimate(self, r: Readings) -> ArmEstimate:
-        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py equations)."""
+        """Tendon-PCC and IMU-PCC estimates from the readings (kinematics.py equations).
+
+        In quaternions, with the unchecked fast paths of ``kinematics`` (tested equal to the
+        validated functions): a few numpy calls for all worlds together.
+        """
         g = self.geometry
-        R_W_U = kin.quat_to_mat(r.uav_quat)
-        R_W_Sb = np.einsum("nij,jk->nik", R_W_U, self._R_U_Sb)
-        p_W_Sb = np.einsum("nij,j->ni", R_W_U, self._p_U_Sb) + r.uav_position
-        R_Sb_tip = np.einsum("nji,njk->nik", R_W_Sb, kin.quat_to_mat(r.imu_quat))
-        a_imu, b_imu = kin.pcc_from_rotation(R_Sb_tip)
+        q_W_Sb = kin.quat_multiply_unchecked(r.uav_quat, self._q_U_Sb)
+        tip_quat = canonical_quat(kin.quat_conj_multiply_unchecked(q_W_Sb, r.imu_quat))
+        a_imu, b_imu = kin.pcc_from_axis_unchecked(kin.quat_axis_unchecked(tip_quat))
         # spool take-up shortens the tendon inside the arm: dL = -r_spool * angle
-        a_ten, b_ten = kin.pcc_from_tendons(-g.spool_radius * r.servo_angles, g.routing_radius)
+        a_ten, b_ten = kin.pcc_from_tendons_unchecked(-g.spool_radius * r.servo_angles,
+                                                      g.routing_radius)
         # both tip estimates in one call: rows [imu worlds..., tendon worlds...]
-        tips = kin.pcc_tip_position(np.concatenate([a_imu, a_ten]),
-                                    np.concatenate([b_imu, b_ten]), g.arm_length)
-        tips_world = np.einsum("nij,mnj->mni", R_W_Sb, tips.reshape(2, -1, 3)) + p_W_Sb
+        n = len(a_imu)
+        tips = kin.pcc_tip_position_unchecked(np.concatenate([a_imu, a_ten]),
+                                              np.concatenate([b_imu, b_ten]), g.arm_length)
+        R_W_Sb = kin.quat_to_mat_unchecked(q_W_Sb)
+        tips_world = (np.einsum("nij,mnj->mni", R_W_Sb, tips.reshape(2, n, 3) + self._p_Sb_U)
+                      + r.uav_position)
         return ArmEstimate(
             pcc_tendon=_features(a_ten, b_ten),
             pcc_imu=_features(a_imu, b_imu),
-            R_Sb_tip=R_Sb_tip,
-            tip_base_imu_pcc=tips[:len(a_imu)],
+            tip_quat=tip_quat,
+            tip_base_imu_pcc=tips[:n],
             tip_world_imu_pcc=tips_world[0],
             tip_world_tendon_pcc=tips_world[1],
         )
@@ -171,7 +182,7 @@ class ObservationBuilder:
             r.uav_rates,
             r.servo_angles,
             r.tensions,
-            kin.mat_to_quat(est.R_Sb_tip),  # w >= 0 already
+            est.tip_quat,
             r.imu_gyro,
             r.imu_accel,
             est.pcc_tendon,
@@ -181,4 +192,5 @@ class ObservationBuilder:
             previous_action,
         )
         obs = np.concatenate(parts, axis=1).astype(np.float32)
-        return np.clip(obs, -self.high, self.high, out=obs)
+        np.minimum(obs, self.high, out=obs)  # (np.clip's Python wrapper costs more)
+        return np.maximum(obs, -self.high, out=obs)

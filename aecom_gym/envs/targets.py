@@ -45,6 +45,8 @@ class BendTargets:
         due = time_s + 1e-9 >= self._next
         if only is not None:  # a reset: the other worlds draw at their own steps
             due &= np.arange(len(due)) == only
+        if not due.any():
+            return due
         for w in np.flatnonzero(due):  # one draw from each due world's own generator
             if self.sequence is None:
                 self.alpha[w] = self.max_alpha * np.sqrt(rngs[w].uniform(0.05, 1.0))
