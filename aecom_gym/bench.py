@@ -124,21 +124,26 @@ def construction_and_reset(repeats: int) -> dict:
     return {"make_ms": 1e3 * make_s, "reset_ms": 1e3 * reset_s}
 
 
-def vector_rate(num_envs: int, steps: int, repeats: int) -> float:
-    """Env steps per second (all worlds together) of the native vector env."""
-    venv = gym.make_vec("AeCoM/hover-bend-v0", num_envs=num_envs,
-                        vectorization_mode="vector_entry_point")
-    venv.reset(seed=0)
-    actions = np.zeros((num_envs, 4), np.float32)
-    venv.step(actions)
-
-    def block():
-        for _ in range(steps):
-            venv.step(actions)
-
-    rate = num_envs * steps / _median_time(block, repeats)
-    venv.close()
-    return rate
+def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int, float]:
+    """Env steps per second (all worlds together) of the native vector env at each world count,
+    measured in interleaved blocks of ``steps`` steps (median of ``repeats``)."""
+    venvs = {}
+    for n in counts:
+        venvs[n] = gym.make_vec("AeCoM/hover-bend-v0", num_envs=n,
+                                vectorization_mode="vector_entry_point")
+        venvs[n].reset(seed=0)
+        venvs[n].step(np.zeros((n, 4), np.float32))
+    times = {n: [] for n in counts}
+    for _ in range(repeats):
+        for n, venv in venvs.items():
+            actions = np.zeros((n, 4), np.float32)
+            t = time.perf_counter()
+            for _ in range(steps):
+                venv.step(actions)
+            times[n].append(time.perf_counter() - t)
+    for venv in venvs.values():
+        venv.close()
+    return {n: n * steps / statistics.median(times[n]) for n in counts}
 
 
 def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
@@ -195,10 +200,12 @@ def run(quick: bool) -> str:
     lines += ["| env ID | action mode | env.step (us) | its physics (us) | ratio | overhead (us) "
               "| real-time factor |", "|---|---|---|---|---|---|---|"]
     ids = list(aecom_gym.ENV_IDS)
+    physics_us = {}
     for env_id in ids:
         for mode in (ACTION_MODES if env_id != "AeCoM/aerial-grasp-v0"
                      else ("arm+setpoint", "arm")):
             r = env_vs_physics(env_id, mode, steps, repeats)
+            physics_us[env_id, mode] = r["physics_us"]
             lines.append(f"| {env_id} | {mode} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
                          f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |")
     lines.append("")
@@ -208,12 +215,13 @@ def run(quick: bool) -> str:
               f"| gym.make (model compiled once per process) | {c['make_ms']:.1f} ms |",
               f"| reset | {c['reset_ms']:.2f} ms |", ""]
 
-    rates = {n: vector_rate(n, max(steps // n, 10), repeats) for n in (1, 2, 8)}
-    lines += ["| native vector env (hover-bend) | env steps/s, all worlds | us per world-step "
-              "| vs 1 world |", "|---|---|---|---|"]
+    rates = vector_rates((1, 2, 8), max(steps // 4, 12), repeats)
+    one_world_physics = physics_us["AeCoM/hover-bend-v0", "arm"]
+    lines += ["| native vector env (hover-bend, arm) | env steps/s, all worlds | us per world-step "
+              "| vs 1 world | per world-step / one world's physics |", "|---|---|---|---|---|"]
     for n, rate in rates.items():
         lines.append(f"| {n} world{'s' if n > 1 else ''} | {rate:,.0f} | {1e6 / rate:,.0f} | "
-                     f"{rate / rates[1]:.2f}x |")
+                     f"{rate / rates[1]:.2f}x | {1e6 / rate / one_world_physics:.2f} |")
     lines.append("")
 
     ppo_steps = 2048 if quick else 20480

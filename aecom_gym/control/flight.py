@@ -225,10 +225,13 @@ class FlightParams:
 
 
 def _rows(x: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """``x @ matrix`` for a batch of rows, computed row by row in a fixed order: BLAS picks its
-    kernel by batch size (gemv for one row), so ``@`` would make a world's thrusts depend, in the
-    last bits, on how many worlds share the call."""
-    return np.einsum("nk,kj->nj", x, matrix)
+    """``x @ matrix`` for a batch of rows, one (1, k) @ (k, m) product per row.
+
+    A plain 2-D ``@`` lets BLAS pick its kernel by the number of rows (gemv for one row, gemm
+    for more), so a world's thrusts would depend, in the last bits, on how many worlds share
+    the call; as a stack of single rows every world gets the same kernel.
+    """
+    return (x[:, None, :] @ matrix)[:, 0]
 
 
 def _gains(value, name: str) -> np.ndarray:
