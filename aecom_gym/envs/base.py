@@ -559,9 +559,9 @@ class AecomEnv(gym.Env):
             pos_err2 = (e * e).sum(axis=1)
         change = self._action_change
         return {
-            "slack": -0.5 * self._was_slack.sum(axis=1) / 4.0,
-            "action_rate": -0.05 * (change * change).sum(axis=1) / change.shape[1],
-            "hover": 0.2 * np.exp(-pos_err2 / 0.01),
+            "slack": (-0.5 / 4) * self._was_slack.sum(axis=1),  # -0.5 x fraction slack
+            "action_rate": (-0.05 / change.shape[1]) * (change * change).sum(axis=1),
+            "hover": 0.2 * np.exp(pos_err2 * (-1 / 0.01)),
         }
 
     def _track_slack(self) -> None:
@@ -646,6 +646,13 @@ class AecomEnv(gym.Env):
             self._add_markers(self._viewer.user_scn)
         self._viewer.sync()
         return None
+
+
+def tracking_reward(error: np.ndarray, coarse: float, fine: float) -> np.ndarray:
+    """``0.5 exp(-(e / coarse)^2) + 0.5 exp(-(e / fine)^2)``, in [0, 1]: a coarse kernel for a
+    gradient from afar and a fine one for precision near the target."""
+    e2 = error * error
+    return 0.5 * (np.exp(e2 * (-1.0 / coarse**2)) + np.exp(e2 * (-1.0 / fine**2)))
 
 
 def _finite_readings(sensors: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
-from aecom_gym.envs.base import AecomEnv
+from aecom_gym.envs.base import AecomEnv, tracking_reward
 from aecom_gym.envs.targets import BendTargets
 
 
@@ -102,8 +102,8 @@ class HoverBendEnv(AecomEnv):
 
     def _reward_terms(self, est) -> dict[str, np.ndarray]:
         self._error = self._orientation_error()
-        e = self._error  # a coarse and a fine kernel: a gradient from afar, precision near
-        tracking = 0.5 * np.exp(-((e / 0.5) ** 2)) + 0.5 * np.exp(-((e / 0.1) ** 2))
+        e = self._error
+        tracking = tracking_reward(e, 0.5, 0.1)
         return {"tracking": tracking, **self._common_terms()}
 
     def _task_info(self, est) -> dict[str, np.ndarray]:

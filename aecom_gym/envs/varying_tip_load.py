@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
-from aecom_gym.envs.base import AecomEnv
+from aecom_gym.envs.base import AecomEnv, tracking_reward
 from aecom_gym.envs.targets import BendTargets
 
 
@@ -73,7 +73,7 @@ class VaryingTipLoadEnv(AecomEnv):
 
     def _reward_terms(self, est) -> dict[str, np.ndarray]:
         e = self._tip_error()
-        tracking = 0.5 * np.exp(-((e / 0.05) ** 2)) + 0.5 * np.exp(-((e / 0.01) ** 2))
+        tracking = tracking_reward(e, 0.05, 0.01)
         return {"tracking": tracking, **self._common_terms()}
 
     def _task_info(self, est) -> dict[str, np.ndarray]:
