@@ -147,7 +147,8 @@ def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int,
 
 
 def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
-    """PPO env steps/s, and the share of wall time spent stepping the env(s).
+    """PPO env steps/s, and the share of wall time spent stepping the env(s), with one torch
+    thread for both IDs (train.py's setting).
 
     One env: the plain ``gym.make`` env. Several: AeCoM's native vector env through
     ``aecom_gym.sb3.SB3VecEnv``, and any other ID in SB3's ``DummyVecEnv`` (its usual vector env).
@@ -176,11 +177,17 @@ def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
     else:
         venv = DummyVecEnv([lambda: gym.make(env_id)] * num_envs)
     venv = TimedVecEnv(venv)
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as train.py: a 64x64 MLP gains nothing from more, and torch's
+    # idle threads would spin against MuJoCo's physics threads (measured: -20 % steps/s)
     model = PPO("MlpPolicy", venv, n_steps=1024 // num_envs, batch_size=256, n_epochs=10, seed=0,
                 device="cpu", verbose=0)
     t = time.perf_counter()
     model.learn(timesteps)
     wall = time.perf_counter() - t
+    torch.set_num_threads(threads)
     venv.close()
     return {"env": env_id, "steps_per_s": model.num_timesteps / wall,
             "env_share": venv.seconds / wall}
@@ -215,7 +222,7 @@ def run(quick: bool) -> str:
               f"| gym.make (model compiled once per process) | {c['make_ms']:.1f} ms |",
               f"| reset | {c['reset_ms']:.2f} ms |", ""]
 
-    rates = vector_rates((1, 2, 8), max(steps // 4, 12), repeats)
+    rates = vector_rates((1, 2, 8), max(steps // 8, 12), 2 * repeats)
     one_world_physics = physics_us["AeCoM/hover-bend-v0", "arm"]
     lines += ["| native vector env (hover-bend, arm) | env steps/s, all worlds | us per world-step "
               "| vs 1 world | per world-step / one world's physics |", "|---|---|---|---|---|"]
