@@ -346,6 +346,7 @@ class SlidingModeFlightController:
             )
         self._mix_rp = np.ascontiguousarray(mix[:, 1:3].T)  # (2, 4)
         self._mix_y = mix[:, 3].copy()
+        self._mix_matrix = np.ascontiguousarray(mix.T)  # [T, tau] rows -> rotor thrusts
         self._f_lo = np.asarray(params.min_thrust, dtype=float)
         self._f_hi = np.asarray(params.max_thrust, dtype=float)
         self._lo_c, self._hi_c = self._f_lo / self._mix_c, self._f_hi / self._mix_c
@@ -596,9 +597,7 @@ class SlidingModeFlightController:
         return buf
 
     def _mix(self, collective: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        f_rp = _rows(torque[:, 0:2], self._mix_rp)
-        exact = collective[:, None] * self._mix_c + f_rp
-        exact += torque[:, 2:3] * self._mix_y
+        exact = _rows(np.concatenate([collective[:, None], torque], axis=1), self._mix_matrix)
         if (exact >= self._f_lo).all() and (exact <= self._f_hi).all():
             return exact
         # Saturated somewhere (worlds that fit keep their exact thrusts, see the end).
@@ -608,6 +607,7 @@ class SlidingModeFlightController:
         # collective at the ceiling, beta (-min g) <= ceiling - max lo_c (exact when all rotors
         # share one lo_c, as with min_thrust 0; else conservative, like span). Both are linear in
         # beta, so beta = 1 / max(1, spread / span, -min g / room).
+        f_rp = _rows(torque[:, 0:2], self._mix_rp)
         g = f_rp / self._mix_c  # rotor thrust from roll/pitch, in units of collective
         g_min = g.min(axis=1)
         spread = g.max(axis=1) - g_min
