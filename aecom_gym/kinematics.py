@@ -668,9 +668,13 @@ def pcc_from_tendons_unchecked(dl: Array, radius: float) -> tuple[Array, Array]:
     return _from_tendons(dl, np.asarray(radius))
 
 
-def pcc_tip_position_unchecked(alpha: Array, beta: Array, length: float) -> Array:
-    """``pcc_tip_position`` without validation, for arrays of one shape ``(...)``."""
+def pcc_tip_position_unchecked(alpha: Array, beta: Array, length: float,
+                               cos_beta: Array | None = None,
+                               sin_beta: Array | None = None) -> Array:
+    """``pcc_tip_position`` without validation, for arrays of one shape ``(...)``; pass
+    ``cos_beta`` and ``sin_beta`` where the caller has them already."""
+    cb = np.cos(beta) if cos_beta is None else cos_beta
+    sb = np.sin(beta) if sin_beta is None else sin_beta
     p = np.empty(alpha.shape + (3,))
-    _fill_position(p, alpha, np.cos(beta), np.sin(beta), np.sin(alpha), _versine(alpha),
-                   np.asarray(length))
+    _fill_position(p, alpha, cb, sb, np.sin(alpha), _versine(alpha), np.asarray(length))
     return p

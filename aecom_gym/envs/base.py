@@ -665,7 +665,7 @@ def _finite_readings(sensors: np.ndarray) -> np.ndarray:
 
 def _row(info: dict[str, np.ndarray], w: int) -> dict[str, Any]:
     """World ``w``'s entries of a batched info dict: Python scalars and fresh arrays."""
-    return {k: (v[w].item() if v.ndim == 1 else v[w].copy()) for k, v in info.items()}
+    return {k: (v.item(w) if v.ndim == 1 else v[w].copy()) for k, v in info.items()}
 
 
 def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:

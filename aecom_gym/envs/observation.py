@@ -100,14 +100,7 @@ def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
 
 def canonical_quat(q: np.ndarray) -> np.ndarray:
     """q or -q (the same rotation), whichever has w >= 0; rows of (N, 4)."""
-    return np.where(q[:, :1] < 0.0, -q, q)
-
-
-def _features(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    out = np.empty((len(alpha), 2))
-    out[:, 0] = alpha * np.cos(beta)
-    out[:, 1] = alpha * np.sin(beta)
-    return out
+    return q * np.copysign(1.0, q[:, :1])
 
 
 class ObservationBuilder:
@@ -149,16 +142,20 @@ class ObservationBuilder:
         # spool take-up shortens the tendon inside the arm: dL = -r_spool * angle
         a_ten, b_ten = kin.pcc_from_tendons_unchecked(-g.spool_radius * r.servo_angles,
                                                       g.routing_radius)
-        # both tip estimates in one call: rows [imu worlds..., tendon worlds...]
+        # both estimators in one pass: rows [imu worlds..., tendon worlds...]
         n = len(a_imu)
-        tips = kin.pcc_tip_position_unchecked(np.concatenate([a_imu, a_ten]),
-                                              np.concatenate([b_imu, b_ten]), g.arm_length)
+        alpha, beta = np.concatenate([a_imu, a_ten]), np.concatenate([b_imu, b_ten])
+        cb, sb = np.cos(beta), np.sin(beta)
+        tips = kin.pcc_tip_position_unchecked(alpha, beta, g.arm_length, cb, sb)
+        features = np.empty((2 * n, 2))  # (alpha cos beta, alpha sin beta)
+        features[:, 0] = alpha * cb
+        features[:, 1] = alpha * sb
         R_W_Sb = kin.quat_to_mat_unchecked(q_W_Sb)
         tips_world = (np.einsum("nij,mnj->mni", R_W_Sb, tips.reshape(2, n, 3) + self._p_Sb_U)
                       + r.uav_position)
         return ArmEstimate(
-            pcc_tendon=_features(a_ten, b_ten),
-            pcc_imu=_features(a_imu, b_imu),
+            pcc_tendon=features[n:],
+            pcc_imu=features[:n],
             tip_quat=tip_quat,
             tip_base_imu_pcc=tips[:n],
             tip_world_imu_pcc=tips_world[0],
