@@ -124,26 +124,33 @@ def construction_and_reset(repeats: int) -> dict:
     return {"make_ms": 1e3 * make_s, "reset_ms": 1e3 * reset_s}
 
 
-def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int, float]:
-    """Env steps per second (all worlds together) of the native vector env at each world count,
-    measured in interleaved blocks of ``steps`` steps (median of ``repeats``)."""
+def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int, tuple]:
+    """Native vector env at each world count: (env steps/s of all worlds, physics-only steps/s
+    of the same worlds on the same threads), in interleaved blocks of ``steps`` steps (median of
+    ``repeats``). The physics-only rate shows how well the machine's cores scaled in this run."""
     venvs = {}
     for n in counts:
         venvs[n] = gym.make_vec("AeCoM/hover-bend-v0", num_envs=n,
                                 vectorization_mode="vector_entry_point")
         venvs[n].reset(seed=0)
         venvs[n].step(np.zeros((n, 4), np.float32))
-    times = {n: [] for n in counts}
+    times = {(n, kind): [] for n in counts for kind in ("env", "physics")}
     for _ in range(repeats):
         for n, venv in venvs.items():
             actions = np.zeros((n, 4), np.float32)
             t = time.perf_counter()
             for _ in range(steps):
                 venv.step(actions)
-            times[n].append(time.perf_counter() - t)
+            times[n, "env"].append(time.perf_counter() - t)
+            env = venv.unwrapped.env
+            t = time.perf_counter()
+            for _ in range(steps):
+                env.step_physics()
+            times[n, "physics"].append(time.perf_counter() - t)
     for venv in venvs.values():
         venv.close()
-    return {n: n * steps / statistics.median(times[n]) for n in counts}
+    return {n: tuple(n * steps / statistics.median(times[n, kind]) for kind in ("env", "physics"))
+            for n in counts}
 
 
 def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
@@ -225,10 +232,12 @@ def run(quick: bool) -> str:
     rates = vector_rates((1, 2, 8), max(steps // 8, 12), 2 * repeats)
     one_world_physics = physics_us["AeCoM/hover-bend-v0", "arm"]
     lines += ["| native vector env (hover-bend, arm) | env steps/s, all worlds | us per world-step "
-              "| vs 1 world | per world-step / one world's physics |", "|---|---|---|---|---|"]
-    for n, rate in rates.items():
+              "| vs 1 world | physics alone, vs 1 world | per world-step / one world's physics |",
+              "|---|---|---|---|---|---|"]
+    for n, (rate, physics_rate) in rates.items():
         lines.append(f"| {n} world{'s' if n > 1 else ''} | {rate:,.0f} | {1e6 / rate:,.0f} | "
-                     f"{rate / rates[1]:.2f}x | {1e6 / rate / one_world_physics:.2f} |")
+                     f"{rate / rates[1][0]:.2f}x | {physics_rate / rates[1][1]:.2f}x | "
+                     f"{1e6 / rate / one_world_physics:.2f} |")
     lines.append("")
 
     ppo_steps = 2048 if quick else 20480

@@ -70,6 +70,7 @@ class AecomVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._steps = np.zeros(num_envs, dtype=np.int64)
+        self._all_worlds = np.arange(num_envs)
         self._needs_reset = np.zeros(num_envs, dtype=bool)
 
     # ----------------------------------------------------------------------------- gym API
@@ -87,11 +88,12 @@ class AecomVectorEnv(VectorEnv):
         env, n = self.env, self.num_envs
         a = env.actions.validate(actions, num_worlds=n)
         resetting = np.flatnonzero(self._needs_reset)  # NEXT_STEP: these worlds only reset
+        stepping = self._all_worlds
         if len(resetting):
             reset_obs, reset_info = env.reset_worlds(resetting)
             saved = env.save_worlds(resetting)
             self._steps[resetting] = 0
-        stepping = np.flatnonzero(~self._needs_reset)
+            stepping = np.flatnonzero(~self._needs_reset)
 
         a = env.begin_step(a)
         for _ in range(env.flight_ticks):
