@@ -27,7 +27,7 @@ class ServoModel:
 
     Attributes:
         stall_torque_nm: 0.44 N m, catalogue (4.5 kg cm at 6 V).
-        spool_radius_m: tendon spool radius; pass the MuJoCo model's value.
+        spool_radius_m: tendon spool radius, the MuJoCo model's 10 mm by default.
         max_speed_steps_s: speed at goal speed 0 ("maximum"); assumed.
         max_accel_steps_s2: acceleration at reg 41 = 0 ("maximum"); assumed.
         speed_unit_steps_s: steps/s per count of regs 46/58. Sources disagree (1 or ~50);
@@ -41,7 +41,7 @@ class ServoModel:
     """
 
     stall_torque_nm: float = 0.44
-    spool_radius_m: float = 0.005
+    spool_radius_m: float = 0.01  # assets/aecom.xml numeric "spool_radius"
     max_speed_steps_s: float = 3000.0
     max_accel_steps_s2: float = 50_000.0
     speed_unit_steps_s: float = 1.0

@@ -187,7 +187,7 @@ def test_acceleration_limit_closed_form(manual_sim):
 def test_tension_load_and_torque_cap(manual_sim):
     sim = manual_sim
     sim.write_register(1, "torque_enable", 1)
-    sim.set_external_load(1, 40.0)  # 0.2 N m: held under the full cap
+    sim.set_external_load(1, 20.0)  # 0.2 N m on the 10 mm spool: held under the full cap
     sim.step(0.5)
     assert sim.positions()[1] == 2048
     assert sim.read_register(1, "present_load") == round(1000 * 0.2 / 0.44)

@@ -80,7 +80,7 @@ def test_read_feedback_decodes_one_sync_read(manual_sim):
     sim.set_present_position(2, 1234)
     with STSBus(sim.port, timeout_s=T) as bus:
         bus.write_goal_positions({2: 1234})  # also switches torque on
-        sim.set_external_load(2, 40.0)  # 0.2 N m on a 5 mm spool
+        sim.set_external_load(2, 20.0)  # 0.2 N m on the 10 mm spool
         bus.ping(1)
         frames_before = sim.stats.frames
         fb = bus.read_feedback(IDS)
