@@ -62,24 +62,24 @@ def raw_mj_step(steps: int, repeats: int) -> float:
 
 
 def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
-    """env.step against the same physics replayed alone: the env block records the controls
-    it applied, then a copy of its start state is stepped through exactly those controls."""
+    """``env.step`` itself against the same physics replayed alone: the env block records the
+    controls each step applied (at the default rates one flight-controller tick per step, so
+    ``data.ctrl`` after the step), then a copy of its start state is stepped through exactly
+    those controls."""
     env = gym.make(env_id, action_mode=mode).unwrapped
+    if env.flight_ticks != 1:
+        raise ValueError("the replay assumes one flight-controller tick per control step")
     env.reset(seed=0)
     actions = _flying_actions(env, steps)
     twin = mujoco.MjData(env.model)
-    ctrls = np.empty((steps, env.flight_ticks, env.model.nu))
+    ctrls = np.empty((steps, env.model.nu))
 
     def env_block():
         mujoco.mj_copyData(twin, env.model, env.data)
         t = time.perf_counter()
-        for k, action in enumerate(actions):  # env.step, with its controls recorded
-            a = env.begin_step(env.actions.validate(action)[None])
-            for j in range(env.flight_ticks):
-                env.control_tick(a)
-                ctrls[k, j] = env.data.ctrl
-                env.step_physics()
-            env.end_step(a)
+        for k, action in enumerate(actions):
+            env.step(action)
+            ctrls[k] = env.data.ctrl
         elapsed = time.perf_counter() - t
         env.reset()
         return elapsed
@@ -87,9 +87,8 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
     def physics_block():
         t = time.perf_counter()
         for k in range(steps):
-            for j in range(env.flight_ticks):
-                twin.ctrl[:] = ctrls[k, j]
-                mujoco.mj_step(env.model, twin, nstep=env.substeps)
+            twin.ctrl[:] = ctrls[k]
+            mujoco.mj_step(env.model, twin, nstep=env.substeps)
         return time.perf_counter() - t
 
     env_t, phys_t = [], []
