@@ -41,6 +41,7 @@ class SingleWorld:
         self.model, self.data = model, data
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
+        self._warnings = data.warning.number  # a live view, read once
 
     def step(self, worlds: np.ndarray, nstep: int) -> None:
         """``nstep`` physics steps of the listed worlds (here: world 0 or none)."""
@@ -49,7 +50,7 @@ class SingleWorld:
 
     def warning_counts(self) -> np.ndarray:
         """(N,) total MuJoCo warnings raised so far in each world."""
-        return np.array([self.data.warning.number.sum()])
+        return np.add.reduce(self._warnings, keepdims=True)
 
     def load(self, world: int, data: mujoco.MjData) -> None:
         """Make ``data`` (after a reset and ``mj_forward``) world ``world``'s state."""
