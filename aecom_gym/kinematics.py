@@ -33,7 +33,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "CONJ_HAMILTON",
+    "HAMILTON",
     "MU",
+    "bilinear_table",
     "chain_segments",
     "homogeneous",
     "imu_pcc_tip_pose",
@@ -607,22 +610,25 @@ def imu_pcc_tip_pose(
 # tests/test_kinematics.py checks them against the validated functions.
 
 
-def _bilinear_table(terms: list[tuple[int, int, int, float]], shape: tuple[int, ...]) -> Array:
+def bilinear_table(terms: list[tuple[int, int, int, float]], shape: tuple[int, ...]) -> Array:
+    """The (I, J, K) table T of a bilinear map, ``out_k = sum_ij a_i b_j T[i, j, k]``, from its
+    non-zero ``(i, j, k, value)`` terms."""
     table = np.zeros(shape)
     for i, j, k, value in terms:
         table[i, j, k] += value
     return table
 
 
-# (a (x) b)_k = sum_ij a_i b_j _HAMILTON[i, j, k], (w, x, y, z) order
-_HAMILTON = _bilinear_table(
+#: (a (x) b)_k = sum_ij a_i b_j HAMILTON[i, j, k], (w, x, y, z) order
+HAMILTON = bilinear_table(
     [(0, 0, 0, 1), (1, 1, 0, -1), (2, 2, 0, -1), (3, 3, 0, -1),
      (0, 1, 1, 1), (1, 0, 1, 1), (2, 3, 1, 1), (3, 2, 1, -1),
      (0, 2, 2, 1), (1, 3, 2, -1), (2, 0, 2, 1), (3, 1, 2, 1),
      (0, 3, 3, 1), (1, 2, 3, 1), (2, 1, 3, -1), (3, 0, 3, 1)], (4, 4, 4))  # fmt: skip
-_CONJ_HAMILTON = _HAMILTON * np.array([1.0, -1.0, -1.0, -1.0])[:, None, None]  # a* (x) b
+#: the same for conj(a) (x) b
+CONJ_HAMILTON = HAMILTON * np.array([1.0, -1.0, -1.0, -1.0])[:, None, None]
 # R(q)_rc |q|^2 = sum_ij q_i q_j _ROTATION[i, j, 3 r + c]: every entry is a quadratic form
-_ROTATION = _bilinear_table(
+_ROTATION = bilinear_table(
     [(0, 0, 0, 1), (1, 1, 0, 1), (2, 2, 0, -1), (3, 3, 0, -1),
      (1, 2, 1, 1), (2, 1, 1, 1), (0, 3, 1, -1), (3, 0, 1, -1),
      (1, 3, 2, 1), (3, 1, 2, 1), (0, 2, 2, 1), (2, 0, 2, 1),
@@ -637,12 +643,12 @@ _AXIS = np.ascontiguousarray(_ROTATION[:, :, 2::3])  # the third column: the rot
 
 def quat_multiply_unchecked(a: Array, b: Array) -> Array:
     """``quat_multiply`` without validation: one einsum, (..., 4) (inputs broadcast)."""
-    return np.einsum("...i,...j,ijk->...k", a, b, _HAMILTON)
+    return np.einsum("...i,...j,ijk->...k", a, b, HAMILTON)
 
 
 def quat_conj_multiply_unchecked(a: Array, b: Array) -> Array:
     """``conj(a) (x) b`` without validation: the rotation from frame a to frame b, in a."""
-    return np.einsum("...i,...j,ijk->...k", a, b, _CONJ_HAMILTON)
+    return np.einsum("...i,...j,ijk->...k", a, b, CONJ_HAMILTON)
 
 
 def quat_to_mat_unchecked(q: Array) -> Array:

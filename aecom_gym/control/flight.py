@@ -95,32 +95,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aecom_gym.kinematics import CONJ_HAMILTON, bilinear_table
+
 __all__ = ["FlightParams", "SlidingModeFlightController"]
 
 
-def _bilinear(terms, shape) -> np.ndarray:
-    # (a, b) -> outer(a, b).reshape(-1) @ M with M[j, k, i] = sign for each (j, k, i, sign).
-    out = np.zeros(shape)
-    for j, k, i, sign in terms:
-        out[j, k, i] = sign
-    return out.reshape(-1, shape[2])
-
-
+# Bilinear maps as tables: outer(a, b).reshape(-1) @ table.
 # conj(p) (x) q, Hamilton product (w, x, y, z).
-_QUAT_CONJ_MUL = _bilinear(
-    [(0, 0, 0, 1), (1, 1, 0, 1), (2, 2, 0, 1), (3, 3, 0, 1),
-     (0, 1, 1, 1), (1, 0, 1, -1), (2, 3, 1, -1), (3, 2, 1, 1),
-     (0, 2, 2, 1), (2, 0, 2, -1), (3, 1, 2, -1), (1, 3, 2, 1),
-     (0, 3, 3, 1), (3, 0, 3, -1), (1, 2, 3, -1), (2, 1, 3, 1)],
-    (4, 4, 4),
-)  # fmt: skip
+_QUAT_CONJ_MUL = CONJ_HAMILTON.reshape(16, 4)
 # [t0, t1, t2, 0] (x) [c, 0, 0, s] = [t0 c, t1 c + t2 s, t2 c - t1 s, t0 s]: tilt then yaw.
-_TILT_YAW = _bilinear(
+_TILT_YAW = bilinear_table(
     [(0, 0, 0, 1), (1, 0, 1, 1), (2, 1, 1, 1), (2, 0, 2, 1), (1, 1, 2, -1), (0, 1, 3, 1)],
     (3, 2, 4),
-)
+).reshape(6, 4)
 # a x b.
-_CROSS = _bilinear(
+_CROSS = bilinear_table(
     [(0, 1, 2, 1), (1, 0, 2, -1), (1, 2, 0, 1), (2, 1, 0, -1), (2, 0, 1, 1), (0, 2, 1, -1)],
     (3, 3, 3),
 )
@@ -334,7 +323,7 @@ class SlidingModeFlightController:
         self._g_e3 = np.array([0.0, 0.0, params.gravity])
         self._ck_q = self.c_q * self.k_q
         # (w (x) w) @ gyro_map = w x (J w).
-        cross = _CROSS.reshape(3, 3, 3)
+        cross = _CROSS
         self._gyro_map = np.einsum("jki,kl->jli", cross, params.inertia).reshape(9, 3)
 
         mix = np.linalg.inv(params.allocation)  # rotor thrusts per unit [T, tau_x, tau_y, tau_z]

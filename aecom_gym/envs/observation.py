@@ -89,10 +89,11 @@ class ArmEstimate:
     tip_world_tendon_pcc: np.ndarray  # (N, 3) m, world
 
 
-def layout_of(fields: tuple[tuple[str, int, float], ...]) -> dict[str, slice]:
-    """Field name -> slice of the flat vector, in order, tiling it without gaps."""
+def layout_of(fields: tuple[tuple, ...]) -> dict[str, slice]:
+    """Field name -> slice of the flat vector, in order, tiling it without gaps; ``fields`` are
+    ``(name, size, ...)`` tuples."""
     out, start = {}, 0
-    for name, size, _ in fields:
+    for name, size, *_ in fields:
         out[name] = slice(start, start + size)
         start += size
     return out

@@ -13,6 +13,7 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.envs.config import SensorNoise
+from aecom_gym.envs.observation import layout_of
 
 #: one standard-normal draw per world and control step, in this channel order: first the
 #: additive channels, in the order of ``AecomEnv._read_sensors``'s packed readings (one add for
@@ -22,12 +23,8 @@ NOISE_CHANNELS = (
     ("imu_gyro", 3), ("imu_accel", 3),
     ("imu_attitude", 3), ("uav_attitude", 3), ("gyro_bias_walk", 3),
 )  # fmt: skip
-NOISE = {}  # channel -> slice of the draw
-_start = 0
-for _name, _size in NOISE_CHANNELS:
-    NOISE[_name] = slice(_start, _start + _size)
-    _start += _size
-NOISE_DIM = _start
+NOISE = layout_of(NOISE_CHANNELS)  # channel -> slice of the draw
+NOISE_DIM = NOISE["gyro_bias_walk"].stop
 ADDITIVE = NOISE["imu_accel"].stop  # the additive channels come first
 ATTITUDES = slice(ADDITIVE, NOISE["uav_attitude"].stop)  # (tip, body), 3 each
 
