@@ -664,8 +664,10 @@ def _finite_readings(sensors: np.ndarray) -> np.ndarray:
 
 
 def _row(info: dict[str, np.ndarray], w: int) -> dict[str, Any]:
-    """World ``w``'s entries of a batched info dict: Python scalars and fresh arrays."""
-    return {k: (v.item(w) if v.ndim == 1 else v[w].copy()) for k, v in info.items()}
+    """World ``w``'s entries of a batched info dict: Python scalars and rows. ``_info`` builds
+    every entry as a fresh array (the vector env hands them out too), so a row of one aliases
+    no env state and needs no second copy."""
+    return {k: (v.item(w) if v.ndim == 1 else v[w]) for k, v in info.items()}
 
 
 def _set_payload(m: mujoco.MjModel, body: int, mass: float) -> None:
