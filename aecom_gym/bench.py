@@ -65,13 +65,18 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
     """``env.step`` itself against the same physics replayed alone: the env block records the
     controls each step applied (at the default rates one flight-controller tick per step, so
     ``data.ctrl`` after the step), then a copy of its start state is stepped through exactly
-    those controls."""
+    those controls, by the env's own physics step (``SingleWorld.step``: sensors in the last
+    substep only)."""
+    from aecom_gym.envs.physics import SingleWorld
+
     env = gym.make(env_id, action_mode=mode).unwrapped
     if env.flight_ticks != 1:
         raise ValueError("the replay assumes one flight-controller tick per control step")
     env.reset(seed=0)
     actions = _flying_actions(env, steps)
     twin = mujoco.MjData(env.model)
+    twin_physics = SingleWorld(env.model, twin)
+    world_0 = np.zeros(1, int)
     ctrls = np.empty((steps, env.model.nu))
 
     def env_block():
@@ -88,7 +93,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
         t = time.perf_counter()
         for k in range(steps):
             twin.ctrl[:] = ctrls[k]
-            mujoco.mj_step(env.model, twin, nstep=env.substeps)
+            twin_physics.step(world_0, env.substeps)
         return time.perf_counter() - t
 
     env_t, phys_t = [], []

@@ -307,13 +307,17 @@
       <site site="hole_4_4"/>
       <site site="hole_4_5"/>
     </spatial>
+    <!-- one HWZ020 servo drives both fingers through a symmetric linkage: a stiff spring-damper
+         between the two finger coordinates (q_left - q_right -> 0), critically damped for the
+         fingers' 3.5 g reduced inertia. 2600 N/m is the steady-state stiffness of the soft
+         equality constraint that modelled it before, at a fraction of the constraint solver's
+         cost (the linkage was the only constraint row in flight) -->
+    <fixed name="finger_linkage" stiffness="2600" damping="6" springlength="0">
+      <joint joint="finger_left" coef="1"/>
+      <joint joint="finger_right" coef="-1"/>
+    </fixed>
   </tendon>
 
-  <equality>
-    <!-- one HWZ020 servo drives both fingers through a symmetric linkage -->
-    <joint name="finger_coupling" joint1="finger_right" joint2="finger_left" polycoef="0 1 0 0 0"
-           solref="0.005 1"/>
-  </equality>
 
   <actuator>
     <general name="rotor_1" class="rotor" site="rotor_1" gear="0 0 1 0 0 -0.016"/>

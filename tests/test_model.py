@@ -201,3 +201,22 @@ def test_mujoco_log_not_written_to_cwd(tmp_path):
     )
     subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True)
     assert not os.path.exists(tmp_path / "MUJOCO_LOG.TXT")
+
+
+def test_finger_linkage_couples_the_fingers_without_constraint_rows(model):
+    """The gripper's linkage is a spring-damper between the finger coordinates: both fingers
+    follow the one servo, opposite 3 N loads on the fingers open a gap of ~1.15 mm (2600 N/m),
+    and hovering needs no constraint rows (no solver cost)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    mujoco.mj_forward(model, data)
+    assert data.nefc == 0
+    left, right = (model.joint(f"finger_{side}") for side in ("left", "right"))
+    q = [left.qposadr[0], right.qposadr[0]]
+    data.ctrl[model.actuator("gripper").id] = 0.012  # mid-stroke, clear of the limits
+    mujoco.mj_step(model, data, nstep=200)
+    np.testing.assert_allclose(data.qpos[q], 0.012, atol=2e-4)
+    data.qfrc_applied[[left.dofadr[0], right.dofadr[0]]] = 3.0, -3.0
+    mujoco.mj_step(model, data, nstep=1000)
+    assert data.qpos[q[0]] - data.qpos[q[1]] == pytest.approx(3.0 / 2600, rel=0.02)
+    assert data.qpos[q[0]] == pytest.approx(0.012, abs=1e-4)  # the servo holds its finger

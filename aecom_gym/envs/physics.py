@@ -19,17 +19,41 @@ array              meaning
 Derived fields are those of the last physics step, one substep behind the state, as after
 ``mj_step``. Both backends compute bit-identical results for the same models and states
 (``mujoco.batch`` is bit-identical to ``mj_step`` at any thread count).
+
+A step of ``nstep`` substeps computes the sensors in its last substep only: the env reads them
+once per control step, and nothing in the dynamics reads them, so the state, the derived fields
+and ``sensordata`` are bit-identical to ``nstep`` plain ``mj_step`` calls, for ~7 % less physics
+(the accelerometers' ``mj_rnePostConstraint`` is most of the sensor cost).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
 
 FIELDS = ("qpos", "qvel", "ctrl", "sensordata", "xpos", "xmat", "site_xpos", "site_xmat",
           "ten_length")
+
+_SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+def step_sensing_last(models: Sequence[mujoco.MjModel], step: Callable[[int], None],
+                      nstep: int) -> None:
+    """Run ``step(n)`` (n substeps of every world) as ``nstep - 1`` substeps with the sensors
+    disabled in ``models``, then one with them as they were."""
+    if nstep > 1:
+        flags = [m.opt.disableflags for m in models]
+        for m, f in zip(models, flags):
+            m.opt.disableflags = f | _SENSOR_OFF
+        try:
+            step(nstep - 1)
+        finally:
+            for m, f in zip(models, flags):
+                m.opt.disableflags = f
+    step(1)
 
 
 class SingleWorld:
@@ -46,7 +70,10 @@ class SingleWorld:
     def step(self, worlds: np.ndarray, nstep: int) -> None:
         """``nstep`` physics steps of the listed worlds (here: world 0 or none)."""
         if len(worlds):
-            mujoco.mj_step(self.model, self.data, nstep=nstep)
+            step_sensing_last((self.model,), self._mj_step, nstep)
+
+    def _mj_step(self, nstep: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=nstep)
 
     def warning_counts(self) -> np.ndarray:
         """(N,) total MuJoCo warnings raised so far in each world."""
@@ -87,9 +114,10 @@ class BatchedWorlds:
 
     def step(self, worlds: np.ndarray, nstep: int) -> None:
         if len(worlds) == self.num_worlds:  # all: the batch's own path, ~60 us faster than ids
-            self.batch.step(nstep=nstep)
+            step_sensing_last(self._models, lambda n: self.batch.step(nstep=n), nstep)
         elif len(worlds):
-            self.batch.step(ids=worlds, nstep=nstep)
+            step_sensing_last([self._models[w] for w in worlds],
+                              lambda n: self.batch.step(ids=worlds, nstep=n), nstep)
 
     def warning_counts(self) -> np.ndarray:
         return self.batch.warning[:, :, 1].sum(axis=1)  # (nsim, nwarning, (lastinfo, number))
@@ -104,6 +132,7 @@ class BatchedWorlds:
 
     def set_models(self, models: list[mujoco.MjModel]) -> None:
         self.batch.set_models(models)
+        self._models = models
 
     def sync(self, world: int, data: mujoco.MjData) -> mujoco.MjData:
         return self.batch.get_data(world, data)

@@ -1,0 +1,68 @@
+"""The env's physics backends: a control step senses in its last substep only, bit-identically."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from aecom_gym.envs.physics import FIELDS, BatchedWorlds, SingleWorld
+from aecom_gym.model import load_model
+
+SUBSTEPS = 20
+
+
+def hovering(model, seed):
+    """MjData at the hover keyframe, with a few seeded control wiggles so worlds differ."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    data.ctrl[:] += np.random.default_rng(seed).normal(0, 1e-4, model.nu)
+    mujoco.mj_forward(model, data)
+    return data
+
+
+def assert_same_data(a, b):
+    for name in FIELDS + ("qacc_warmstart", "act", "time"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_single_world_step_equals_plain_mj_step_bit_for_bit():
+    model = load_model()
+    plain, ours = hovering(model, 0), hovering(model, 0)
+    world = SingleWorld(model, ours)
+    for _ in range(10):
+        mujoco.mj_step(model, plain, nstep=SUBSTEPS)
+        world.step(np.zeros(1, int), SUBSTEPS)
+    assert_same_data(plain, ours)
+    assert np.any(ours.sensordata != 0)
+    assert model.opt.disableflags == 0  # the sensors are back on after the step
+
+
+def test_batched_worlds_step_equals_plain_mj_step_bit_for_bit():
+    models = [load_model() for _ in range(3)]
+    models[1].body_mass[1] *= 1.1  # worlds on models of their own
+    batch = BatchedWorlds(models, nthread=2)
+    plain = [hovering(m, seed) for seed, m in enumerate(models)]
+    for w, data in enumerate(plain):
+        batch.load(w, data)
+    for k in range(6):
+        worlds = np.arange(3) if k % 2 else np.array([0, 2])  # all worlds, then a subset
+        for w in worlds:
+            mujoco.mj_step(models[w], plain[w], nstep=SUBSTEPS)
+        batch.step(worlds, SUBSTEPS)
+    for w, data in enumerate(plain):
+        ours = batch.sync(w, mujoco.MjData(models[w]))
+        assert_same_data(data, ours)
+    assert all(m.opt.disableflags == 0 for m in models)
+
+
+def test_sensor_flag_restored_when_the_step_raises():
+    model = load_model()
+    model.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)  # a user's own flag
+    world = SingleWorld(model, hovering(model, 0))
+
+    def failing_step(nstep):
+        raise RuntimeError("simulated MuJoCo error")
+
+    world._mj_step = failing_step
+    with pytest.raises(RuntimeError, match="simulated"):
+        world.step(np.zeros(1, int), SUBSTEPS)
+    assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
