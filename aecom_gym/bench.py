@@ -74,6 +74,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
         raise ValueError("the replay assumes one flight-controller tick per control step")
     env.reset(seed=0)
     actions = _flying_actions(env, steps)
+    pilot = _hover_pilot(env)
     twin = mujoco.MjData(env.model)
     twin_physics = SingleWorld(env.model, twin)
     world_0 = np.zeros(1, int)
@@ -81,11 +82,17 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
 
     def env_block():
         mujoco.mj_copyData(twin, env.model, env.data)
-        t = time.perf_counter()
+        elapsed = 0.0
         for k, action in enumerate(actions):
-            env.step(action)
+            if pilot is not None:  # outside the timed call
+                action[:4] = pilot(env.data)
+            t = time.perf_counter()
+            terminated = env.step(action)[2]
+            elapsed += time.perf_counter() - t
+            if terminated:  # a crashed robot's physics (floor contacts) is not flight
+                raise RuntimeError(f"{env_id} ({mode}): the episode ended at step {k} of the "
+                                   "benchmark; it would not time flight")
             ctrls[k] = env.data.ctrl
-        elapsed = time.perf_counter() - t
         env.reset()
         return elapsed
 
@@ -107,16 +114,50 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
 
 
 def _flying_actions(env, steps: int) -> np.ndarray:
-    """Random tendon commands; the UAV channels near hover, so every mode keeps flying."""
+    """Random tendon (and set-point offset) commands; the UAV channels of the modes that fly
+    the UAV from the action are overwritten by ``_hover_pilot`` step by step."""
     rng = np.random.default_rng(0)
-    a = rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0]))
-    hover = env.robot.hover_thrust() / env.actions.max_thrust
-    if env.actions.mode == "rotors":
-        a[:, :4] = 2 * hover - 1 + rng.normal(0, 0.01, (steps, 4))
-    elif env.actions.mode == "ctbr":
-        a[:, 0] = hover / 2 - 1 + rng.normal(0, 0.01, steps)
-        a[:, 1:4] = rng.normal(0, 0.02, (steps, 3))
-    return a.astype(np.float32)
+    return rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0])).astype(np.float32)
+
+
+def _hover_pilot(env):
+    """For ``rotors`` and ``ctbr`` modes, a function of the true state (``MjData``) -> the
+    action's 4 UAV channels that hold the hover, so that the benchmark times flight, not a
+    robot lying on the floor; None in the modes whose built-in flight controller holds it.
+
+    rotors: a second instance of the env's sliding-mode flight controller. ctbr: a PD position
+    loop through small tilt angles and a proportional attitude loop to body rates.
+    """
+    from aecom_gym.control.flight import FlightParams, SlidingModeFlightController
+
+    mode, acts = env.actions.mode, env.actions
+    params = FlightParams.from_model(env.model)
+    setpoint, g = env.data.qpos[0:3].copy(), -env.model.opt.gravity[2]
+    if mode == "rotors":
+        flight = SlidingModeFlightController(params)
+
+        def rotors(d):
+            thrusts = flight(d.qpos[0:3], d.qvel[0:3], d.qpos[3:7], d.qvel[3:6], setpoint,
+                             dt=env.dt)
+            return 2.0 * thrusts / acts.max_thrust - 1.0
+
+        return rotors
+    if mode != "ctbr":
+        return None
+
+    def ctbr(d):
+        w, x, y, z = d.qpos[3:7]
+        roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        acc = 2.0 * (setpoint - d.qpos[0:3]) - 1.5 * d.qvel[0:3]  # m/s^2, world
+        collective = params.mass * (g + acc[2]) / (np.cos(roll) * np.cos(pitch))
+        # small angles, heading ~0: a_x ~ g pitch, a_y ~ -g roll
+        att_error = np.array([-acc[1] / g - roll, acc[0] / g - pitch, -yaw])
+        rates = 6.0 * att_error / np.asarray(acts.rate_limit)
+        return np.concatenate([[collective / (2.0 * acts.max_thrust) - 1.0], rates])
+
+    return ctbr
 
 
 def construction_and_reset(repeats: int) -> dict:

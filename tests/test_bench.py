@@ -1,6 +1,19 @@
 """python -m aecom_gym.bench --quick prints every row (times are printed, never asserted)."""
 
-from aecom_gym.bench import README_BEGIN, README_END, main, write_readme
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import aecom_gym  # noqa: F401  (registers the IDs)
+from aecom_gym.bench import (
+    README_BEGIN,
+    README_END,
+    _flying_actions,
+    _hover_pilot,
+    main,
+    write_readme,
+)
+from aecom_gym.envs.actions import ACTION_MODES
 
 
 def test_quick_bench_prints_every_row(capsys, tmp_path):
@@ -20,3 +33,21 @@ def test_quick_bench_prints_every_row(capsys, tmp_path):
     assert README_BEGIN in text and README_END in text and "8 worlds" in text
     write_readme(readme, "new table")  # replaces the block, does not append a second one
     assert readme.read_text().count(README_BEGIN) == 1 and "new table" in readme.read_text()
+
+
+@pytest.mark.parametrize("env_id, mode", [("AeCoM/hover-bend-v0", m) for m in ACTION_MODES]
+                         + [("AeCoM/aerial-grasp-v0", "arm+setpoint")])
+def test_bench_actions_keep_every_mode_flying(env_id, mode):
+    """The bench times flight: its random arm commands plus its hover pilot (rotors, ctbr)
+    keep the UAV near its start for the whole block, in every action mode."""
+    env = gym.make(env_id, action_mode=mode).unwrapped
+    env.reset(seed=0)
+    start = env.data.qpos[0:3].copy()
+    pilot = _hover_pilot(env)
+    assert (pilot is None) == (mode in ("arm", "arm+setpoint"))
+    for action in _flying_actions(env, 300):
+        if pilot is not None:
+            action[:4] = pilot(env.data)
+        _, _, terminated, _, _ = env.step(action)
+        assert not terminated
+    assert np.linalg.norm(env.data.qpos[0:3] - start) < 0.15

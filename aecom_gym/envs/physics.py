@@ -46,12 +46,12 @@ def step_sensing_last(models: Sequence[mujoco.MjModel], step: Callable[[int], No
     disabled in ``models``, then one with them as they were."""
     if nstep > 1:
         flags = [m.opt.disableflags for m in models]
-        for m, f in zip(models, flags):
+        for m, f in zip(models, flags, strict=True):
             m.opt.disableflags = f | _SENSOR_OFF
         try:
             step(nstep - 1)
         finally:
-            for m, f in zip(models, flags):
+            for m, f in zip(models, flags, strict=True):
                 m.opt.disableflags = f
     step(1)
 
