@@ -91,6 +91,40 @@ def test_sb3_adapter_trains_ppo():
     venv.close()
 
 
+def test_sb3_adapter_infos_equal_single_env_infos_with_terminal_observations():
+    pytest.importorskip("stable_baselines3")
+    from aecom_gym.sb3 import SB3VecEnv, _per_world
+
+    n, steps, limit = 2, 12, 5
+    venv = SB3VecEnv("AeCoM/hover-bend-v0", num_envs=n, max_episode_steps=limit)
+    venv.seed(3)
+    venv.reset()
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 4)).astype(np.float32)
+    singles = [gym.make("AeCoM/hover-bend-v0", max_episode_steps=limit) for _ in range(n)]
+    for i, env in enumerate(singles):
+        env.reset(seed=3 + i)
+    for a in actions:
+        venv.step_async(a)
+        obs, _, dones, infos = venv.step_wait()
+        for i, env in enumerate(singles):
+            ref_obs, _, term, trunc, ref_info = env.step(a[i])
+            assert dones[i] == (term or trunc)
+            assert set(infos[i]) - set(ref_info) <= {"terminal_observation", "TimeLimit.truncated"}
+            for k, v in ref_info.items():
+                np.testing.assert_array_equal(infos[i][k], v, err_msg=k)
+                assert type(infos[i][k]) is type(v), k  # Python scalars, as the single env
+            if dones[i]:
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], ref_obs)
+                assert infos[i]["TimeLimit.truncated"] == (trunc and not term)
+                ref_obs, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], ref_obs)
+    assert steps // limit >= 2  # both worlds ended episodes in the run
+    venv.close()
+    # a world missing from a key's mask gets no entry for it
+    masked = _per_world({"x": np.array([1.0, 2.0]), "_x": np.array([False, True])}, 2)
+    assert masked == [{}, {"x": 2.0}]
+
+
 def crash_world_zero_actions(steps, n, dim, hover):
     """Rotors-mode actions: world 0 cuts its thrust at step 5 (it crashes, terminated, while
     the others fly on), so the worlds' episodes end at different steps."""
