@@ -66,3 +66,40 @@ def test_sensor_flag_restored_when_the_step_raises():
     with pytest.raises(RuntimeError, match="simulated"):
         world.step(np.zeros(1, int), SUBSTEPS)
     assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
+
+
+def arm_response(timestep, goals, period=0.02):
+    """Tip positions and tendon tensions sampled every ``period`` s while the servos follow
+    ``goals`` (one row per period), the UAV welded to the world (the arm's dynamics alone)."""
+    from aecom_gym.model import Robot
+
+    model = load_model(mount="bench")
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    robot = Robot(model)
+    tips, tensions = [], []
+    for goal in goals:
+        data.ctrl[robot.ids.servo_actuators] = goal
+        mujoco.mj_step(model, data, nstep=round(period / timestep))
+        tips.append(data.site_xpos[robot.ids.tip_site].copy())
+        tensions.append(robot.tensions(data))
+    return np.array(tips), np.array(tensions)
+
+
+def test_model_timestep_is_converged():
+    """The model's 1 ms step against a 0.25 ms reference, servo goals jumping every 20 ms
+    between slack and ~50 N: the tip within 1 mm RMS, tensions within 0.75 N RMS (measured
+    0.55 mm, 0.48 N, mostly at slack-to-taut snaps). A 2 ms step is not converged (measured
+    12 mm, 22 N): the stiff rope-spool loop needs the 1 ms step, whatever it costs."""
+    goals = np.random.default_rng(0).uniform(-0.004, 0.008, (100, 4))
+    ref_tip, ref_tension = arm_response(0.00025, goals)
+    assert ref_tension.max() > 40 and (ref_tension < 0.2).mean() > 0.1  # taut and slack
+    errors = {}
+    for dt in (0.001, 0.002):
+        tip, tension = arm_response(dt, goals)
+        errors[dt] = (np.sqrt(np.mean(np.sum((tip - ref_tip) ** 2, axis=1))),
+                      np.sqrt(np.mean((tension - ref_tension) ** 2)))
+    assert load_model().opt.timestep == 0.001
+    assert errors[0.001][0] < 1e-3 and errors[0.001][1] < 0.75, errors[0.001]
+    assert errors[0.002][0] > 5e-3 or errors[0.002][1] > 5.0, errors[0.002]
