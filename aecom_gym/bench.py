@@ -66,7 +66,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
     controls each step applied (at the default rates one flight-controller tick per step, so
     ``data.ctrl`` after the step), then a copy of its start state is stepped through exactly
     those controls, by the env's own physics step (``SingleWorld.step``: sensors in the last
-    substep only)."""
+    substep only, collision detection skipped where the env's floor gate skipped it)."""
     from aecom_gym.envs.physics import SingleWorld
 
     env = gym.make(env_id, action_mode=mode).unwrapped
@@ -79,6 +79,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
     twin_physics = SingleWorld(env.model, twin)
     world_0 = np.zeros(1, int)
     ctrls = np.empty((steps, env.model.nu))
+    skips = np.zeros((steps, 1), dtype=bool)
 
     def env_block():
         mujoco.mj_copyData(twin, env.model, env.data)
@@ -86,6 +87,8 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
         for k, action in enumerate(actions):
             if pilot is not None:  # outside the timed call
                 action[:4] = pilot(env.data)
+            if env._floor_gate is not None:  # the gate's decision, for the replay
+                skips[k] = env._floor_gate.clear(env.data.qpos[2:3], env.data.qvel[2:3])
             t = time.perf_counter()
             terminated = env.step(action)[2]
             elapsed += time.perf_counter() - t
@@ -100,7 +103,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
         t = time.perf_counter()
         for k in range(steps):
             twin.ctrl[:] = ctrls[k]
-            twin_physics.step(world_0, env.substeps)
+            twin_physics.step(world_0, env.substeps, skips[k])
         return time.perf_counter() - t
 
     env_t, phys_t = [], []

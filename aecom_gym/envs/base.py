@@ -26,6 +26,7 @@ from aecom_gym.envs.config import (
     SensorNoise,
     resolve,
 )
+from aecom_gym.envs.contact_gate import floor_gate
 from aecom_gym.envs.observation import ArmEstimate, ArmGeometry, ObservationBuilder, Readings
 from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
 from aecom_gym.envs.sensing import (
@@ -164,6 +165,11 @@ class AecomEnv(gym.Env):
             raise ValueError("flight_rate_hz must divide the physics rate into whole steps")
         self.substeps = self.frame_skip // self.flight_ticks
         self.dt = self.frame_skip * self.timestep
+        # collision detection is skipped where the robot cannot reach the floor this tick
+        self._floor_gate = None if ids.root_qpos is None else floor_gate(
+            self.model, ids.uav_body, self.substeps * self.timestep,
+            self.robot.params.max_rotor_thrust, self.robot.params.structural_load_limit,
+            len(ids.tendons))
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
 
         p = self.robot.params
@@ -373,8 +379,9 @@ class AecomEnv(gym.Env):
 
     def step_physics(self, worlds: np.ndarray | None = None) -> None:
         """``substeps`` physics steps of the listed worlds (default: all)."""
-        self.physics.step(np.arange(self.num_worlds) if worlds is None else worlds,
-                          self.substeps)
+        ph, gate = self.physics, self._floor_gate
+        clear = None if gate is None else gate.clear(ph.qpos[:, 2], ph.qvel[:, 2])
+        ph.step(np.arange(self.num_worlds) if worlds is None else worlds, self.substeps, clear)
 
     def end_step(self, a: np.ndarray):
         """After the physics: sensors, observation, reward, episode end and info of every world.

@@ -23,7 +23,8 @@ Derived fields are those of the last physics step, one substep behind the state,
 A step of ``nstep`` substeps computes the sensors in its last substep only: the env reads them
 once per control step, and nothing in the dynamics reads them, so the state, the derived fields
 and ``sensordata`` are bit-identical to ``nstep`` plain ``mj_step`` calls, for ~7 % less physics
-(the accelerometers' ``mj_rnePostConstraint`` is most of the sensor cost).
+(the accelerometers' ``mj_rnePostConstraint`` is most of the sensor cost). Worlds the env's
+``contact_gate`` finds out of the floor's reach also skip collision detection, bit-identically.
 """
 
 from __future__ import annotations
@@ -38,22 +39,30 @@ FIELDS = ("qpos", "qvel", "ctrl", "sensordata", "xpos", "xmat", "site_xpos", "si
           "ten_length")
 
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_CONTACT_OFF = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
 
 def step_sensing_last(models: Sequence[mujoco.MjModel], step: Callable[[int], None],
-                      nstep: int) -> None:
+                      nstep: int, skip_contacts: Sequence[bool] | None = None) -> None:
     """Run ``step(n)`` (n substeps of every world) as ``nstep - 1`` substeps with the sensors
-    disabled in ``models``, then one with them as they were."""
-    if nstep > 1:
-        flags = [m.opt.disableflags for m in models]
-        for m, f in zip(models, flags, strict=True):
-            m.opt.disableflags = f | _SENSOR_OFF
-        try:
+    disabled in ``models``, then one with them as they were; ``skip_contacts[i]`` disables
+    collision detection in ``models[i]`` for all ``nstep`` (see ``contact_gate``)."""
+    flags = [m.opt.disableflags for m in models]
+    last = flags if skip_contacts is None else [
+        f | _CONTACT_OFF if skip else f for f, skip in zip(flags, skip_contacts, strict=True)]
+    try:
+        if nstep > 1:
+            _set_flags(models, [f | _SENSOR_OFF for f in last])
             step(nstep - 1)
-        finally:
-            for m, f in zip(models, flags, strict=True):
-                m.opt.disableflags = f
-    step(1)
+        _set_flags(models, last)
+        step(1)
+    finally:
+        _set_flags(models, flags)
+
+
+def _set_flags(models: Sequence[mujoco.MjModel], flags: list[int]) -> None:
+    for m, f in zip(models, flags, strict=True):
+        m.opt.disableflags = f
 
 
 class SingleWorld:
@@ -67,10 +76,13 @@ class SingleWorld:
             setattr(self, name, getattr(data, name)[None])
         self._warnings = data.warning.number  # a live view, read once
 
-    def step(self, worlds: np.ndarray, nstep: int) -> None:
-        """``nstep`` physics steps of the listed worlds (here: world 0 or none)."""
+    def step(self, worlds: np.ndarray, nstep: int,
+             skip_contacts: np.ndarray | None = None) -> None:
+        """``nstep`` physics steps of the listed worlds (here: world 0 or none); worlds where
+        the (N,) mask ``skip_contacts`` is set step without collision detection."""
         if len(worlds):
-            step_sensing_last((self.model,), self._mj_step, nstep)
+            step_sensing_last((self.model,), self._mj_step, nstep,
+                              None if skip_contacts is None else skip_contacts[:1])
 
     def _mj_step(self, nstep: int) -> None:
         mujoco.mj_step(self.model, self.data, nstep=nstep)
@@ -112,12 +124,15 @@ class BatchedWorlds:
         self._state_size = mujoco.mj_stateSize(models[0], mujoco.mjtState.mjSTATE_INTEGRATION)
         self._models = models
 
-    def step(self, worlds: np.ndarray, nstep: int) -> None:
+    def step(self, worlds: np.ndarray, nstep: int,
+             skip_contacts: np.ndarray | None = None) -> None:
         if len(worlds) == self.num_worlds:  # all: the batch's own path, ~60 us faster than ids
-            step_sensing_last(self._models, lambda n: self.batch.step(nstep=n), nstep)
+            step_sensing_last(self._models, lambda n: self.batch.step(nstep=n), nstep,
+                              skip_contacts)
         elif len(worlds):
             step_sensing_last([self._models[w] for w in worlds],
-                              lambda n: self.batch.step(ids=worlds, nstep=n), nstep)
+                              lambda n: self.batch.step(ids=worlds, nstep=n), nstep,
+                              None if skip_contacts is None else skip_contacts[worlds])
 
     def warning_counts(self) -> np.ndarray:
         return self.batch.warning[:, :, 1].sum(axis=1)  # (nsim, nwarning, (lastinfo, number))
