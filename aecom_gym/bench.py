@@ -61,12 +61,33 @@ def raw_mj_step(steps: int, repeats: int) -> float:
     return statistics.median(block() for _ in range(repeats)) / steps
 
 
-def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
-    """``env.step`` itself against the same physics replayed alone: the env block records the
-    controls each step applied (at the default rates one flight-controller tick per step, so
-    ``data.ctrl`` after the step), then a copy of its start state is stepped through exactly
-    those controls, by the env's own physics step (``SingleWorld.step``: sensors in the last
-    substep only, collision detection skipped where the env's floor gate skipped it)."""
+def env_vs_physics(rows: list[tuple[str, str]], steps: int, repeats: int) -> list[dict]:
+    """``env.step`` itself against the same physics replayed alone, for each (env ID, action
+    mode) row. The rows' blocks run round-robin, ``repeats`` rounds, and each figure is the
+    median over the rounds, so a slow spell of the machine spoils a round of every row rather
+    than every round of one row."""
+    blocks = [_env_and_physics_blocks(env_id, mode, steps) for env_id, mode in rows]
+    times = [([], []) for _ in rows]
+    for _ in range(repeats):
+        for (env_block, physics_block, _), (env_t, phys_t) in zip(blocks, times, strict=True):
+            env_t.append(env_block() / steps)
+            phys_t.append(physics_block() / steps)
+    out = []
+    for (env_id, mode), (_, _, dt), (env_t, phys_t) in zip(rows, blocks, times, strict=True):
+        step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
+        out.append({"env": env_id, "mode": mode, "step_us": 1e6 * step_s,
+                    "physics_us": 1e6 * phys_s, "ratio": step_s / phys_s,
+                    "overhead_us": 1e6 * (step_s - phys_s), "rtf": dt / step_s})
+    return out
+
+
+def _env_and_physics_blocks(env_id: str, mode: str, steps: int):
+    """(env block, physics block, control period): the env block times ``steps`` calls of
+    ``env.step`` and records the controls each applied (at the default rates one
+    flight-controller tick per step, so ``data.ctrl`` after the step); the physics block steps a
+    copy of the env block's start state through exactly those controls, by the env's own
+    physics step (``SingleWorld.step``: sensors in the last substep only, collision detection
+    skipped where the env's floor gate skipped it). Each block returns its seconds."""
     from aecom_gym.envs.physics import SingleWorld
 
     env = gym.make(env_id, action_mode=mode).unwrapped
@@ -106,14 +127,7 @@ def env_vs_physics(env_id: str, mode: str, steps: int, repeats: int) -> dict:
             twin_physics.step(world_0, env.substeps, skips[k])
         return time.perf_counter() - t
 
-    env_t, phys_t = [], []
-    for _ in range(repeats):
-        env_t.append(env_block() / steps)
-        phys_t.append(physics_block() / steps)
-    step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
-    return {"env": env_id, "mode": mode, "step_us": 1e6 * step_s, "physics_us": 1e6 * phys_s,
-            "ratio": step_s / phys_s, "overhead_us": 1e6 * (step_s - phys_s),
-            "rtf": env.dt / step_s}
+    return env_block, physics_block, env.dt
 
 
 def _flying_actions(env, steps: int) -> np.ndarray:
@@ -201,13 +215,18 @@ def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int,
             for n in counts}
 
 
-def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
-    """PPO env steps/s, and the share of wall time spent stepping the env(s), with one torch
-    thread for both IDs (train.py's setting).
+def ppo_throughput(env_ids: tuple[str, ...], timesteps: int, num_envs: int = 1,
+                   rounds: int = 1) -> list[dict]:
+    """PPO env steps/s of each ID, and the share of wall time spent stepping its env(s), with
+    one torch thread (train.py's setting) and the same PPO settings for every ID.
 
-    One env: the plain ``gym.make`` env. Several: AeCoM's native vector env through
-    ``aecom_gym.sb3.SB3VecEnv``, and any other ID in SB3's ``DummyVecEnv`` (its usual vector env).
+    The IDs train side by side: in each of ``rounds`` rounds every ID's PPO learns
+    ``timesteps / rounds`` more steps, so a slow spell of the machine slows all of them. One
+    env: the plain ``gym.make`` env. Several: AeCoM's native vector env through
+    ``aecom_gym.sb3.SB3VecEnv``, and any other ID in SB3's ``DummyVecEnv`` (its usual vector
+    env). An ID that cannot be made (gymnasium's MuJoCo envs missing) gets NaN figures.
     """
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
@@ -227,25 +246,39 @@ def ppo_throughput(env_id: str, timesteps: int, num_envs: int = 1) -> dict:
             self.seconds += time.perf_counter() - t
             return out
 
-    if num_envs > 1 and env_id.startswith("AeCoM/"):
-        venv = SB3VecEnv(env_id, num_envs=num_envs)
-    else:
-        venv = DummyVecEnv([lambda: gym.make(env_id)] * num_envs)
-    venv = TimedVecEnv(venv)
-    import torch
-
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as train.py: a 64x64 MLP gains nothing from more, and torch's
     # idle threads would spin against MuJoCo's physics threads (measured: -20 % steps/s)
-    model = PPO("MlpPolicy", venv, n_steps=1024 // num_envs, batch_size=256, n_epochs=10, seed=0,
-                device="cpu", verbose=0)
-    t = time.perf_counter()
-    model.learn(timesteps)
-    wall = time.perf_counter() - t
-    torch.set_num_threads(threads)
-    venv.close()
-    return {"env": env_id, "steps_per_s": model.num_timesteps / wall,
-            "env_share": venv.seconds / wall}
+    runs = []
+    for env_id in env_ids:
+        try:
+            if num_envs > 1 and env_id.startswith("AeCoM/"):
+                venv = SB3VecEnv(env_id, num_envs=num_envs)
+            else:
+                venv = DummyVecEnv([lambda env_id=env_id: gym.make(env_id)] * num_envs)
+        except Exception as err:  # noqa: BLE001  (reported in the table instead)
+            runs.append({"env": f"{env_id} (unavailable: {type(err).__name__})"})
+            continue
+        venv = TimedVecEnv(venv)
+        model = PPO("MlpPolicy", venv, n_steps=1024 // num_envs, batch_size=256, n_epochs=10,
+                    seed=0, device="cpu", verbose=0)
+        runs.append({"env": env_id, "model": model, "venv": venv, "wall": 0.0})
+    try:
+        for _ in range(rounds):
+            for run in runs:
+                if "model" in run:
+                    t = time.perf_counter()
+                    run["model"].learn(timesteps // rounds, reset_num_timesteps=False)
+                    run["wall"] += time.perf_counter() - t
+    finally:
+        torch.set_num_threads(threads)
+        for run in runs:
+            if "venv" in run:
+                run["venv"].close()
+    return [{"env": r["env"], "steps_per_s": r["model"].num_timesteps / r["wall"],
+             "env_share": r["venv"].seconds / r["wall"]} if "model" in r else
+            {"env": r["env"], "steps_per_s": float("nan"), "env_share": float("nan")}
+            for r in runs]
 
 
 def run(quick: bool) -> str:
@@ -261,15 +294,14 @@ def run(quick: bool) -> str:
 
     lines += ["| env ID | action mode | env.step (us) | its physics (us) | ratio | overhead (us) "
               "| real-time factor |", "|---|---|---|---|---|---|---|"]
-    ids = list(aecom_gym.ENV_IDS)
+    rows = [(env_id, mode) for env_id in aecom_gym.ENV_IDS
+            for mode in (ACTION_MODES if env_id != "AeCoM/aerial-grasp-v0"
+                         else ("arm+setpoint", "arm"))]
     physics_us = {}
-    for env_id in ids:
-        for mode in (ACTION_MODES if env_id != "AeCoM/aerial-grasp-v0"
-                     else ("arm+setpoint", "arm")):
-            r = env_vs_physics(env_id, mode, steps, repeats)
-            physics_us[env_id, mode] = r["physics_us"]
-            lines.append(f"| {env_id} | {mode} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
-                         f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |")
+    for r in env_vs_physics(rows, steps, repeats):
+        physics_us[r["env"], r["mode"]] = r["physics_us"]
+        lines.append(f"| {r['env']} | {r['mode']} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
+                     f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |")
     lines.append("")
 
     c = construction_and_reset(3 if quick else 10)
@@ -290,12 +322,8 @@ def run(quick: bool) -> str:
 
     ppo_steps = 2048 if quick else 20480
     for n in (1, 8):
-        ours = ppo_throughput("AeCoM/hover-bend-v0", ppo_steps, n)
-        try:
-            hopper = ppo_throughput("Hopper-v5", ppo_steps, n)
-        except Exception as err:  # gymnasium's MuJoCo envs missing: say so in the table
-            hopper = {"env": f"Hopper-v5 (unavailable: {type(err).__name__})",
-                      "steps_per_s": float("nan"), "env_share": float("nan")}
+        ours, hopper = ppo_throughput(("AeCoM/hover-bend-v0", "Hopper-v5"), ppo_steps, n,
+                                      rounds=2 if quick else 4)
         kind = ("1 env" if n == 1 else
                 f"{n} envs (AeCoM: native vector env; Hopper: DummyVecEnv)")
         lines += [f"| PPO, {kind}, same settings | env steps/s | env share of wall time |",
