@@ -61,16 +61,7 @@ def build_spec(tip_mass: float = 0.0, **options) -> mujoco.MjSpec:
     Raises:
         ValueError: on a negative or non-finite ``tip_mass``, an unknown option or mount.
     """
-    unknown = sorted(set(options) - set(_LOAD_OPTIONS))
-    if unknown:
-        raise ValueError(f"unknown load_model option(s) {unknown}; allowed: {list(_LOAD_OPTIONS)}")
-    mount = options.get("mount", "free")
-    scene = options.get("scene", True)
-    if mount not in MOUNTS:
-        raise ValueError(f"mount must be one of {MOUNTS}, got {mount!r}")
-    if not np.isfinite(tip_mass) or tip_mass < 0:
-        raise ValueError(f"tip_mass must be a finite mass >= 0 kg, got {tip_mass!r}")
-
+    mount, scene = _checked_options(tip_mass, options)
     path = assets_dir() / ("scene.xml" if scene else "aecom.xml")
     spec = mujoco.MjSpec.from_file(str(path))
     _add_payload(spec, float(tip_mass))
@@ -85,9 +76,21 @@ def load_model(tip_mass: float = 0.0, **options) -> mujoco.MjModel:
     Models are cached per process by their arguments and returned as copies, so the expensive
     XML parse and compile happens once.
     """
-    build_spec(tip_mass, **options)  # validate arguments before hitting the cache
-    key = (float(tip_mass), options.get("mount", "free"), bool(options.get("scene", True)))
-    return _compiled(*key).__copy__()
+    mount, scene = _checked_options(tip_mass, options)  # before hitting the cache
+    return _compiled(float(tip_mass), mount, bool(scene)).__copy__()
+
+
+def _checked_options(tip_mass: float, options: dict) -> tuple[str, bool]:
+    """(mount, scene) of valid ``build_spec`` arguments; ValueError naming a bad one."""
+    unknown = sorted(set(options) - set(_LOAD_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown load_model option(s) {unknown}; allowed: {list(_LOAD_OPTIONS)}")
+    mount = options.get("mount", "free")
+    if mount not in MOUNTS:
+        raise ValueError(f"mount must be one of {MOUNTS}, got {mount!r}")
+    if not np.isfinite(tip_mass) or tip_mass < 0:
+        raise ValueError(f"tip_mass must be a finite mass >= 0 kg, got {tip_mass!r}")
+    return mount, options.get("scene", True)
 
 
 @functools.lru_cache(maxsize=32)
