@@ -49,13 +49,13 @@ class SB3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         dones = terminated | truncated
         infos = _per_world(info, self.num_envs)
-        ended = np.flatnonzero(dones)
-        if len(ended):  # SB3 wants the episode's last info there (is_success, metrics), not
-            final = _per_world(info["final_info"], self.num_envs)  # the reset's, as in info
-        for i in ended:
-            infos[i] = final[i]
-            infos[i]["terminal_observation"] = info["final_obs"][i]
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        if dones.any():
+            # SB3 wants the ended episode's last info (is_success, metrics), not the reset's
+            final = _per_world(info["final_info"], self.num_envs)
+            for i in np.flatnonzero(dones):
+                infos[i] = final[i]
+                infos[i]["terminal_observation"] = info["final_obs"][i]
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -84,7 +84,7 @@ class SB3VecEnv(VecEnv):
 def _per_world(info: dict[str, np.ndarray], n: int) -> list[dict]:
     """Gymnasium's vector info (``key``: (N, ...) array, ``_key``: world mask) as SB3's list of
     N dicts: Python scalars for per-world scalars (as the single env gives), rows otherwise.
-    Column by column, so the per-world work is one dict store per key (~25 us a world-step
+    Column by column, so the per-world work is one dict store per key (~16 us a world-step
     less than indexing every array per world, measured at 8 worlds)."""
     infos: list[dict] = [{} for _ in range(n)]
     for k, v in info.items():

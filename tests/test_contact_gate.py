@@ -9,6 +9,8 @@ from aecom_gym.envs.contact_gate import floor_gate
 from aecom_gym.model import Robot, build_spec, load_model
 from aecom_gym.vector import AecomVectorEnv
 
+LIMITS = {"uav_mass": 1.6, "max_thrust": 12.0, "tension_limit": 80.0, "n_tendons": 4}
+
 
 def falling_actions(env, steps=120, cut=20, seed=0):
     """Rotors mode: near-hover thrusts with noise, then all rotors off from step ``cut``: the
@@ -79,7 +81,7 @@ def test_vector_env_gate_is_per_world_and_bit_identical():
 def test_reach_bounds_every_collidable_point_in_any_pose():
     model = load_model()
     robot = Robot(model)
-    gate = floor_gate(model, robot.ids.uav_body, 0.02, 12.0, 80.0, 4)
+    gate = floor_gate(model, robot.ids.uav_body, 0.02, **LIMITS)
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
     geoms = [g for g in range(model.ngeom)
@@ -111,14 +113,14 @@ def test_gate_opens_in_hover_and_exists_only_without_obstacles():
     spec = build_spec()  # an obstacle in the world: no gate
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.1], pos=[1, 0, 1])
     model = spec.compile()
-    assert floor_gate(model, model.body("uav").id, 0.02, 12.0, 80.0, 4) is None
+    assert floor_gate(model, model.body("uav").id, 0.02, **LIMITS) is None
     model = load_model()  # a robot that could collide with itself: no gate
     model.geom_conaffinity[model.geom("disk_3_collision").id] |= 2
-    assert floor_gate(model, model.body("uav").id, 0.02, 12.0, 80.0, 4) is None
+    assert floor_gate(model, model.body("uav").id, 0.02, **LIMITS) is None
 
 
 def test_unlimited_slider_makes_the_reach_infinite():
     model = load_model()
     model.jnt_limited[model.joint("finger_left").id] = 0
-    gate = floor_gate(model, model.body("uav").id, 0.02, 12.0, 80.0, 4)
+    gate = floor_gate(model, model.body("uav").id, 0.02, **LIMITS)
     assert gate.reach == np.inf and not gate.clear(np.array([100.0]), np.array([0.0])).any()

@@ -168,8 +168,10 @@ class AecomEnv(gym.Env):
         # collision detection is skipped where the robot cannot reach the floor this tick
         self._floor_gate = None if ids.root_qpos is None else floor_gate(
             self.model, ids.uav_body, self.substeps * self.timestep,
-            self.robot.params.max_rotor_thrust, self.robot.params.structural_load_limit,
-            len(ids.tendons))
+            uav_mass=float(self.model.body_mass[ids.uav_body])
+            * self.randomization.mass_scale[0],
+            max_thrust=self.robot.params.max_rotor_thrust,
+            tension_limit=self.robot.params.structural_load_limit, n_tendons=len(ids.tendons))
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
 
         p = self.robot.params

@@ -2,11 +2,11 @@
 
 In free flight nothing touches the floor, yet MuJoCo's collision detection costs ~20 % of each
 physics step (the robot's collision geoms against the floor plane, every substep). A world whose
-robot provably stays out of the floor's reach for the next control tick is stepped with
+robot stays out of the floor's reach for the next control tick, by that bound, is stepped with
 contacts disabled. No contact could have been found in it, so its result is bit-identical to
 the full step's (``tests/test_contact_gate.py`` checks trajectories that crash into the floor).
 
-The proof is a bound:
+The argument is a conservative bound:
 
 - **reach** (once, from the model): no collidable point of the robot is further than this from
   the UAV body's origin, in any configuration. It follows from the triangle inequality along the
@@ -15,7 +15,8 @@ The proof is a bound:
 - **fall** (per world and tick): the UAV's origin sinks at most ``max(-v_z, 0) T + a T^2 / 2``
   in the tick of length ``T``. Here ``a`` bounds its downward acceleration: gravity, plus all
   rotors at full thrust, plus every tendon at the structural load limit, over the UAV body's
-  mass (~240 m/s^2, eight times what the rotors can do).
+  mass at its lightest under domain randomisation (~250 m/s^2, eight times what the rotors
+  can do).
 
 A world may skip contacts if ``z - reach - fall > floor + CLEARANCE``. The gate exists only in
 scenes whose collidable geoms besides the robot are horizontal planes (the floor), without
@@ -48,10 +49,16 @@ class FloorGate:
         return z - fall > self.floor_z + self.reach + CLEARANCE
 
 
-def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, max_thrust: float,
-               tension_limit: float, n_tendons: int) -> FloorGate | None:
+def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, *, uav_mass: float,
+               max_thrust: float, tension_limit: float, n_tendons: int) -> FloorGate | None:
     """The gate for ``model`` (a free-flying robot rooted at ``uav_body``), or None where its
-    scene has obstacles other than horizontal floor planes (see the module docstring)."""
+    scene has obstacles other than horizontal floor planes (see the module docstring).
+
+    Args:
+        tick: s of physics per gated step.
+        uav_mass: kg, the lightest the UAV body can be (domain randomisation included).
+        max_thrust: N per rotor (4 rotors). tension_limit: N per tendon, ``n_tendons`` of them.
+    """
     collidable = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
     robot = model.body_rootid[model.geom_bodyid] == model.body_rootid[uav_body]
     if model.npair or _self_collidable(model, np.flatnonzero(collidable & robot)):
@@ -67,8 +74,7 @@ def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, max_thrust: fl
         floors.append(data.geom_xpos[g, 2])
     if not floors:
         return None
-    mass = float(model.body_mass[uav_body])
-    accel = -model.opt.gravity[2] + (4 * max_thrust + n_tendons * tension_limit) / mass
+    accel = -model.opt.gravity[2] + (4 * max_thrust + n_tendons * tension_limit) / uav_mass
     return FloorGate(reach=_reach(model, uav_body, np.flatnonzero(collidable & robot)),
                      floor_z=float(max(floors)), max_accel=float(accel), tick=float(tick))
 
