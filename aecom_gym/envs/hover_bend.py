@@ -7,10 +7,10 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.envs.base import AecomEnv, tracking_reward
-from aecom_gym.envs.targets import BendTargets
+from aecom_gym.envs.targets import BendTargets, BendTargetTask
 
 
-class HoverBendEnv(AecomEnv):
+class HoverBendEnv(BendTargetTask, AecomEnv):
     """Hover at a set point while the arm tip follows commanded bending orientations.
 
     The paper's aerial bending experiment (Sec. V-B): the UAV hovers; the tip must bend to
@@ -78,16 +78,10 @@ class HoverBendEnv(AecomEnv):
         """(N,) rad, each world's target bending plane."""
         return self.targets.beta
 
-    def _task_reset(self, w, data, rng) -> None:
-        self.targets.reset(w)
-        self._task_update(only=w)
-
-    def _task_update(self, only: int | None = None) -> None:
-        due = self.targets.update(self.time_in_episode, self._rngs, only)
-        if due.any():
-            a, b = self.targets.alpha[due], self.targets.beta[due]
-            self.target_features[due] = kin.pcc_features(a, b)
-            self._target_axis[due] = kin.pcc_tip_rotation(a, b)[:, :, 2]
+    def _new_targets(self, due) -> None:
+        a, b = self.targets.alpha[due], self.targets.beta[due]
+        self.target_features[due] = kin.pcc_features(a, b)
+        self._target_axis[due] = kin.pcc_tip_rotation(a, b)[:, :, 2]
 
     def _task_observation(self, est) -> np.ndarray:
         return np.concatenate([self.target_features, self.target_features - est.pcc_imu], axis=1)

@@ -56,3 +56,22 @@ class BendTargets:
         self._count += due
         self._next += due * self.period
         return due
+
+
+class BendTargetTask:
+    """The task hooks of an ``AecomEnv`` whose targets are ``self.targets`` (``BendTargets``):
+    a reset restarts the world's targets and draws its first one, each step draws those that
+    are due, and ``_new_targets(due)`` derives what the task needs from the new bends."""
+
+    def _task_reset(self, w, data, rng) -> None:
+        self.targets.reset(w)
+        self._task_update(only=w)
+
+    def _task_update(self, only: int | None = None) -> None:
+        due = self.targets.update(self.time_in_episode, self._rngs, only)
+        if due.any():
+            self._new_targets(due)
+
+    def _new_targets(self, due: np.ndarray) -> None:
+        """Update the task's target state of the (N,) ``due`` worlds from their new bends."""
+        raise NotImplementedError

@@ -7,10 +7,10 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.envs.base import AecomEnv, tracking_reward
-from aecom_gym.envs.targets import BendTargets
+from aecom_gym.envs.targets import BendTargets, BendTargetTask
 
 
-class VaryingTipLoadEnv(AecomEnv):
+class VaryingTipLoadEnv(BendTargetTask, AecomEnv):
     """Reach tip position targets while carrying a random, unobserved tip payload.
 
     Each episode draws a payload mass uniformly from ``tip_mass`` (default 0-50 g) and fixes it
@@ -54,16 +54,9 @@ class VaryingTipLoadEnv(AecomEnv):
         self.target = np.zeros((num_worlds, 3))
         super().__init__(tip_mass=tip_mass, num_worlds=num_worlds, **kwargs)
 
-    def _task_reset(self, w, data, rng) -> None:
-        self.targets.reset(w)
-        self._task_update(only=w)
-
-    def _task_update(self, only: int | None = None) -> None:
-        due = self.targets.update(self.time_in_episode, self._rngs, only)
-        if due.any():
-            self.target[due] = kin.pcc_tip_position(self.targets.alpha[due],
-                                                    self.targets.beta[due],
-                                                    self.robot.params.arm_length)
+    def _new_targets(self, due) -> None:
+        self.target[due] = kin.pcc_tip_position(self.targets.alpha[due], self.targets.beta[due],
+                                                self.robot.params.arm_length)
 
     def _task_observation(self, est) -> np.ndarray:
         return np.concatenate([self.target, self.target - est.tip_base_imu_pcc], axis=1)
