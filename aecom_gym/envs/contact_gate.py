@@ -61,7 +61,8 @@ def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, *, uav_mass: f
     """
     collidable = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
     robot = model.body_rootid[model.geom_bodyid] == model.body_rootid[uav_body]
-    if model.npair or _self_collidable(model, np.flatnonzero(collidable & robot)):
+    robot_geoms = np.flatnonzero(collidable & robot)
+    if model.npair or _self_collidable(model, robot_geoms):
         return None
     others = np.flatnonzero(collidable & ~robot)
     data = mujoco.MjData(model)
@@ -75,7 +76,7 @@ def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, *, uav_mass: f
     if not floors:
         return None
     accel = -model.opt.gravity[2] + (4 * max_thrust + n_tendons * tension_limit) / uav_mass
-    return FloorGate(reach=_reach(model, uav_body, np.flatnonzero(collidable & robot)),
+    return FloorGate(reach=_reach(model, uav_body, robot_geoms),
                      floor_z=float(max(floors)), max_accel=float(accel), tick=float(tick))
 
 
