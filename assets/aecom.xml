@@ -52,7 +52,10 @@
         <general dyntype="filterexact" dynprm="0.04" gainprm="1" biasprm="0 0 0" ctrlrange="0 12"/>
       </default>
       <default class="landing">
-        <joint type="hinge" axis="1 0 0" range="0 3.1416" damping="0.05" armature="0.001"/>
+        <!-- the hard stops sit 0.05 rad past the servo's 0..pi swing, as on the frame: a rod held
+             at its end position rests on the servo, not on the stop (and in flight the model then
+             has no active limit, so no constraint rows; the rods deflect < 0.015 rad) -->
+        <joint type="hinge" axis="1 0 0" range="-0.05 3.1916" damping="0.05" armature="0.001"/>
         <!-- RDS3115: 15 kg cm = 1.5 N m stall -->
         <position kp="8" kv="0.3" ctrlrange="0 3.1416" forcerange="-1.5 1.5"/>
       </default>

@@ -220,3 +220,30 @@ def test_finger_linkage_couples_the_fingers_without_constraint_rows(model):
     mujoco.mj_step(model, data, nstep=1000)
     assert data.qpos[q[0]] - data.qpos[q[1]] == pytest.approx(3.0 / 2600, rel=0.02)
     assert data.qpos[q[0]] == pytest.approx(0.012, abs=1e-4)  # the servo holds its finger
+
+
+def test_flight_has_no_constraint_rows_and_the_rods_rest_clear_of_their_stops(model):
+    """In flight nothing touches a limit: the landing rods' hard stops sit past the servo's
+    0..pi swing, so a rod held at either end rests on its servo, not its stop, and a flying
+    robot whose arm bends hard has no constraint rows (no solver cost)."""
+    import gymnasium as gym
+
+    import aecom_gym  # noqa: F401  (registers the IDs)
+
+    rods = [model.joint(f"landing_{side}") for side in ("left", "right")]
+    lo, hi = model.actuator("landing_left").ctrlrange
+    for rod in rods:
+        assert rod.range[0] < lo - 0.04 and rod.range[1] > hi + 0.04
+    env = gym.make("AeCoM/hover-bend-v0").unwrapped
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(150):  # random full-range tendon commands: the arm whips around
+        env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        assert env.data.nefc == 0
+    rod_angles = env.data.qpos[[rod.qposadr[0] for rod in rods]]
+    np.testing.assert_allclose(rod_angles, hi, atol=0.015)
+    for key in ("hover", "landed"):  # standing or folded, the rods are off their stops
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key(key).id)
+        mujoco.mj_step(model, data, nstep=500)
+        assert not any(data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
