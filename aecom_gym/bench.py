@@ -215,6 +215,40 @@ def vector_rates(counts: tuple[int, ...], steps: int, repeats: int) -> dict[int,
             for n in counts}
 
 
+def batch_scaling(nstep: int, gap_s: float, calls: int, repeats: int) -> dict[str, float]:
+    """What the machine lets 2 worlds gain over 1 on ``mujoco.batch`` alone, without the env:
+    2-world over 1-world steps/s of hover-bend's physics in flight (the env's own physics
+    step of ``nstep`` substeps, collision detection off as the floor gate does), for calls back
+    to back and for calls ``gap_s`` apart. The gap is busy Python holding the GIL, like the
+    env's own work between its physics calls: while it runs, the pool's second thread has
+    nothing to do. Each figure is the median over ``repeats`` interleaved blocks of ``calls``
+    calls; the gap is not counted in the time."""
+    from aecom_gym.envs.physics import BatchedWorlds
+    from aecom_gym.model import load_model
+
+    worlds = {n: BatchedWorlds([load_model() for _ in range(n)], nthread=n) for n in (1, 2)}
+    hover = load_model().key("hover").id
+
+    def block(physics: BatchedWorlds, gap: float) -> float:
+        physics.batch.reset(keyframe=hover)
+        ids, clear = np.arange(physics.num_worlds), np.ones(physics.num_worlds, dtype=bool)
+        stepping = 0.0
+        for _ in range(calls):
+            end = time.perf_counter() + gap
+            while time.perf_counter() < end:  # the env's Python, on the caller's core
+                pass
+            t = time.perf_counter()
+            physics.step(ids, nstep, clear)
+            stepping += time.perf_counter() - t
+        return stepping / physics.num_worlds
+
+    out = {}
+    for name, gap in (("back_to_back", 0.0), ("with_gap", gap_s)):
+        ratios = [block(worlds[1], gap) / block(worlds[2], gap) for _ in range(repeats)]
+        out[name] = statistics.median(ratios)
+    return out
+
+
 def ppo_throughput(env_ids: tuple[str, ...], timesteps: int, num_envs: int = 1,
                    rounds: int = 1) -> list[dict]:
     """PPO env steps/s of each ID, and the share of wall time spent stepping its env(s), with
@@ -297,9 +331,9 @@ def run(quick: bool) -> str:
     rows = [(env_id, mode) for env_id in aecom_gym.ENV_IDS
             for mode in (ACTION_MODES if env_id != "AeCoM/aerial-grasp-v0"
                          else ("arm+setpoint", "arm"))]
-    physics_us = {}
+    env_rows = {}
     for r in env_vs_physics(rows, steps, repeats):
-        physics_us[r["env"], r["mode"]] = r["physics_us"]
+        env_rows[r["env"], r["mode"]] = r
         lines.append(f"| {r['env']} | {r['mode']} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
                      f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |")
     lines.append("")
@@ -310,7 +344,7 @@ def run(quick: bool) -> str:
               f"| reset | {c['reset_ms']:.2f} ms |", ""]
 
     rates = vector_rates((1, 2, 8), max(steps // 8, 12), 2 * repeats)
-    one_world_physics = physics_us["AeCoM/hover-bend-v0", "arm"]
+    one_world_physics = env_rows["AeCoM/hover-bend-v0", "arm"]["physics_us"]
     lines += ["| native vector env (hover-bend, arm) | env steps/s, all worlds | us per world-step "
               "| vs 1 world | physics alone, vs 1 world | per world-step / one world's physics |",
               "|---|---|---|---|---|---|"]
@@ -319,6 +353,13 @@ def run(quick: bool) -> str:
                      f"{rate / rates[1][0]:.2f}x | {physics_rate / rates[1][1]:.2f}x | "
                      f"{1e6 / rate / one_world_physics:.2f} |")
     lines.append("")
+    gap_us = env_rows["AeCoM/hover-bend-v0", "arm"]["overhead_us"]
+    substeps = gym.make("AeCoM/hover-bend-v0").unwrapped.substeps  # per env.step
+    scaling = batch_scaling(substeps, 1e-6 * gap_us, max(steps // 2, 25), 2 * repeats)
+    lines += ["| mujoco.batch alone, hover-bend's physics in flight | 2 worlds vs 1 |", "|---|---|",
+              f"| calls back to back | {scaling['back_to_back']:.2f}x |",
+              f"| calls {gap_us:.0f} us apart (busy Python, as the env's overhead) | "
+              f"{scaling['with_gap']:.2f}x |", ""]
 
     ppo_steps = 2048 if quick else 20480
     for n in (1, 8):

@@ -24,7 +24,8 @@ def test_quick_bench_prints_every_row(capsys, tmp_path):
     for row in ("mj_step in flight", "AeCoM/hover-bend-v0 | arm |", "AeCoM/circle-trace-v0 | ctbr",
                 "AeCoM/aerial-grasp-v0 | arm+setpoint", "AeCoM/varying-tip-load-v0 | rotors",
                 "gym.make", "| reset |", "| 1 world |", "| 2 worlds |", "| 8 worlds |",
-                "one world's physics", "PPO, 1 env", "PPO, 8 envs", "Hopper-v5 |",
+                "one world's physics", "calls back to back", "us apart (busy Python",
+                "PPO, 1 env", "PPO, 8 envs", "Hopper-v5 |",
                 "ratio hover-bend / Hopper-v5"):
         assert row in out, row
     assert "nan" not in out.split("PPO, 1 env")[1]  # Hopper really ran
