@@ -4,10 +4,12 @@ import os
 import subprocess
 import sys
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
+import aecom_gym  # noqa: F401  (registers the IDs)
 from aecom_gym.model import Robot, build_spec, load_model, mujoco_warnings
 
 PRETENSION = 0.0005  # m of take-up, the keyframes' servo goal
@@ -226,10 +228,6 @@ def test_flight_has_no_constraint_rows_and_the_rods_rest_clear_of_their_stops(mo
     """In flight nothing touches a limit: the landing rods' hard stops sit past the servo's
     0..pi swing, so a rod held at either end rests on its servo, not its stop, and a flying
     robot whose arm bends hard has no constraint rows (no solver cost)."""
-    import gymnasium as gym
-
-    import aecom_gym  # noqa: F401  (registers the IDs)
-
     rods = [model.joint(f"landing_{side}") for side in ("left", "right")]
     lo, hi = model.actuator("landing_left").ctrlrange
     for rod in rods:
