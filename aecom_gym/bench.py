@@ -226,8 +226,9 @@ def batch_scaling(nstep: int, gap_s: float, calls: int, repeats: int) -> dict[st
     from aecom_gym.envs.physics import BatchedWorlds
     from aecom_gym.model import load_model
 
-    worlds = {n: BatchedWorlds([load_model() for _ in range(n)], nthread=n) for n in (1, 2)}
-    hover = load_model().key("hover").id
+    models = {n: [load_model() for _ in range(n)] for n in (1, 2)}
+    worlds = {n: BatchedWorlds(models[n], nthread=n) for n in models}
+    hover = models[1][0].key("hover").id
 
     def block(physics: BatchedWorlds, gap: float) -> float:
         physics.batch.reset(keyframe=hover)
