@@ -24,6 +24,11 @@ the last step. Where the rope is drawn towards the spool through hole ``j``:
 and where it is drawn out, ``F_j = T (exp(mu Theta_<=j) - exp(mu Theta_<j))``, summing to
 ``T (exp(mu Theta) - 1)``: the capstan law both ways. A slack tendon has no friction.
 
+How it is computed. The wrap angles and bounds are kernels (``aecom_gym.kernels``): a loop
+over the listed worlds running the same scalar code for each, so a world's bounds do not depend
+on how many are computed with it (~6 us per refresh of one world, ~1.5 us more per world; the
+Python gathering of each world's mu and stiffness and the writing of its row are most of it).
+
 What the load cells read. They sit at the spools, so they measure the spool segment, which is
 the rope's spring tension: ``aecom_gym.tendons.rope_tension`` and ``info["tension"]`` remain
 exactly what a load cell reads. The arm sees less while the spool pulls and more while it
@@ -32,12 +37,13 @@ pays out; that difference is the friction error of a tension-based estimate.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
-from aecom_gym.tendons import rope_tension
+from aecom_gym.kernels import kernel
 
 NUM_TENDONS = 4
 NUM_DISKS = 6  # hole 0 in the start disk ... hole 5 in the terminating disk (the anchor)
@@ -68,6 +74,93 @@ def add_hole_friction_tendons(spec: mujoco.MjSpec) -> None:
                 tendon.wrap_site(f"hole_{i}_{k}")
 
 
+@kernel
+def wrap_angles_kernel(site_xpos, path_sites, out):
+    """Fill ``out`` (N, 4, 5) rad with each world's wrap angles (``CapstanFriction.wrap_angles``).
+
+    Args:
+        site_xpos: (N, nsite, 3) m, site positions of N worlds.
+        path_sites: (4, 7) site ids of each tendon's path: spool, holes 0..5.
+    """
+    for n in range(out.shape[0]):
+        _world_wrap_angles(site_xpos[n], path_sites, out[n])
+
+
+@kernel
+def _world_wrap_angles(xpos, path_sites, theta):
+    """One world's (4, 5) wrap angles into ``theta``: the angle between the unit segments on
+    either side of holes 0-4; all 0 where a segment has no length (sites at 0: a model whose
+    kinematics have not run yet)."""
+    for i in range(path_sites.shape[0]):
+        ux = uy = uz = 0.0
+        for s in range(path_sites.shape[1] - 1):  # spool->hole 0, hole 0->1, ..., 4->5
+            a, b = path_sites[i, s], path_sites[i, s + 1]
+            dx = xpos[b, 0] - xpos[a, 0]
+            dy = xpos[b, 1] - xpos[a, 1]
+            dz = xpos[b, 2] - xpos[a, 2]
+            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if norm == 0.0:
+                theta[:, :] = 0.0
+                return
+            # divide (not multiply by 1 / norm): the rounding of the numpy this replaced
+            dx, dy, dz = dx / norm, dy / norm, dz / norm
+            if s > 0:
+                cos = ux * dx + uy * dy + uz * dz
+                if cos > 1.0:  # comparisons, not min/max: a NaN stays NaN, as in numpy
+                    cos = 1.0
+                if cos < -1.0:
+                    cos = -1.0
+                theta[i, s - 1] = math.acos(cos)
+            ux, uy, uz = dx, dy, dz
+
+
+@kernel
+def capstan_bounds(worlds, site_xpos, ten_length, ten_velocity, mu, stiffness, path_sites,
+                   tendons, friction_tendons, rest_length, out):
+    """Fill ``out`` (n, 4, 5) N with the bounds of the n listed worlds (``CapstanFriction.bounds``).
+
+    Args:
+        worlds: (n,) int, rows of the next three arrays.
+        site_xpos: (N, nsite, 3) m; ten_length: (N, ntendon) m; ten_velocity: (N, ntendon) m/s.
+        mu: (n,) friction coefficients; stiffness: (n, 4) N/m, the four ropes' (row k: world
+            ``worlds[k]``'s).
+        path_sites: (4, 7) site ids; tendons: (4,) rope tendon ids; friction_tendons: (4, 5)
+            partial tendon ids; rest_length: (4,) m, the ropes' L0.
+    """
+    if mu.shape[0] != worlds.shape[0] or stiffness.shape[0] != worlds.shape[0] \
+            or out.shape[0] != worlds.shape[0]:
+        raise ValueError("capstan_bounds: mu, stiffness and out need a row per listed world")
+    for n in range(worlds.shape[0]):
+        w = worlds[n]
+        if w < 0 or w >= site_xpos.shape[0]:
+            raise IndexError("capstan_bounds: a listed world is outside the state arrays")
+        _world_bounds(site_xpos[w], ten_length[w], ten_velocity[w], mu[n], stiffness[n],
+                      path_sites, tendons, friction_tendons, rest_length, out[n])
+
+
+@kernel
+def _world_bounds(xpos, length, velocity, mu, k, path_sites, tendons, friction_tendons,
+                  rest_length, f):
+    """One world's (4, 5) bounds into ``f`` (the wrap angles first, then the capstan drops)."""
+    _world_wrap_angles(xpos, path_sites, f)
+    for i in range(f.shape[0]):
+        stretch = length[tendons[i]] - rest_length[i]
+        if stretch < 0.0:  # slack: no tension (a comparison, so a NaN stays NaN)
+            stretch = 0.0
+        tension = k[i] * stretch
+        wrap, before = 0.0, 1.0  # Theta_<=j and e^(mu Theta_<j), the holes in order
+        for j in range(f.shape[1]):
+            wrap += f[i, j]
+            grow = math.exp(mu * wrap)
+            if velocity[friction_tendons[i, j]] > 0.0:  # paying out: rises towards the tip
+                drop = grow - before
+            else:
+                drop = 1.0 / before - 1.0 / grow
+            bound = tension * drop
+            f[i, j] = 0.0 if bound < MIN_BOUND else bound
+            before = grow
+
+
 class CapstanFriction:
     """The capstan model's friction bounds for one model layout (ids resolved once).
 
@@ -93,21 +186,15 @@ class CapstanFriction:
         return float(model.numeric_data[self.coefficient_adr])
 
     def wrap_angles(self, site_xpos: np.ndarray) -> np.ndarray:
-        """(N, 4, 5) rad: the direction change of each tendon at holes 0-4.
+        """(N, 4, 5) rad: the direction change of each tendon at holes 0-4 (0 in a world whose
+        sites are all at 0, i.e. whose kinematics have not run yet).
 
         Args:
             site_xpos: (N, nsite, 3) site positions of N worlds.
         """
-        p = site_xpos[:, self.path_sites]
-        seg = p[:, :, 1:] - p[:, :, :-1]  # (N, 4, 6, 3): spool->hole 0, hole 0->1, ...
-        # reductions along the last axis only (no BLAS): a world's result does not depend on
-        # the batch size
-        norm = np.sqrt((seg * seg).sum(axis=3, keepdims=True))
-        if not norm.all():  # sites at 0: a model whose kinematics have not run yet
-            return np.zeros(seg.shape[:2] + (FRICTION_HOLES,))
-        u = seg / norm
-        cos = (u[:, :, :-1] * u[:, :, 1:]).sum(axis=3)
-        return np.arccos(np.maximum(np.minimum(cos, 1.0, out=cos), -1.0, out=cos), out=cos)
+        out = np.empty((site_xpos.shape[0], NUM_TENDONS, FRICTION_HOLES))
+        wrap_angles_kernel(site_xpos, self.path_sites, out)
+        return out
 
     def bounds(self, site_xpos: np.ndarray, ten_length: np.ndarray, ten_velocity: np.ndarray,
                mu: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
@@ -116,7 +203,9 @@ class CapstanFriction:
         Where the rope is drawn towards the spool through hole ``j`` (its partial tendon
         shortens) the tension falls towards the tip, ``T (e^(-mu Theta_<j) - e^(-mu
         Theta_<=j))``; where it is drawn out (paying out), it rises towards the tip, ``T
-        (e^(mu Theta_<=j) - e^(mu Theta_<j))``. ``T`` is the spool segment's tension.
+        (e^(mu Theta_<=j) - e^(mu Theta_<j))``. ``T`` is the spool segment's tension, the rope
+        law ``k max(L - L0, 0)`` (``aecom_gym.tendons.rope_tension``). Bounds under
+        ``MIN_BOUND`` are 0.
 
         Args:
             site_xpos: (N, nsite, 3) site positions.
@@ -125,16 +214,12 @@ class CapstanFriction:
             mu: (N,) friction coefficients.
             stiffness: (N, 4) tendon stiffness (N/m) of each world.
         """
-        tension = rope_tension(ten_length[:, self.tendons], self.rest_length, stiffness)
-        # cumsum runs along the 5 holes in order, the same for every world and batch size
-        grow = np.exp(mu[:, None, None] * np.cumsum(self.wrap_angles(site_xpos), axis=2))
-        grow_before = np.ones_like(grow)  # e^(mu Theta_<j)
-        grow_before[:, :, 1:] = grow[:, :, :-1]
-        paying_out = ten_velocity[:, self.friction_tendons] > 0
-        drop = np.where(paying_out, grow - grow_before, 1.0 / grow_before - 1.0 / grow)
-        f = tension[:, :, None] * drop
-        f[f < MIN_BOUND] = 0.0
-        return f
+        n = site_xpos.shape[0]
+        out = np.empty((n, NUM_TENDONS, FRICTION_HOLES))
+        capstan_bounds(np.arange(n), site_xpos, ten_length, ten_velocity,
+                       np.asarray(mu, float), np.asarray(stiffness, float), self.path_sites,
+                       self.tendons, self.friction_tendons, self.rest_length, out)
+        return out
 
     def apply(self, models: Sequence[mujoco.MjModel], site_xpos: np.ndarray,
               ten_length: np.ndarray, ten_velocity: np.ndarray, worlds: np.ndarray) -> None:
@@ -148,9 +233,14 @@ class CapstanFriction:
                     worlds: np.ndarray) -> None:
         """``apply`` on the views of the listed worlds' models (``views[k]`` is world
         ``worlds[k]``'s)."""
+        worlds = np.asarray(worlds)
+        if worlds.dtype.kind not in "iu":
+            raise TypeError(f"worlds must be world indices, got dtype {worlds.dtype}")
         mu = np.array([v.numeric[self.coefficient_adr] for v in views])
         k = np.array([v.stiffness[self.tendons] for v in views])
-        f = self.bounds(site_xpos[worlds], ten_length[worlds], ten_velocity[worlds], mu, k)
+        f = np.empty((len(views), NUM_TENDONS, FRICTION_HOLES))
+        capstan_bounds(worlds, site_xpos, ten_length, ten_velocity, mu, k, self.path_sites,
+                       self.tendons, self.friction_tendons, self.rest_length, f)
         for v, row in zip(views, f, strict=True):
             v.frictionloss[self.friction_tendons] = row
 

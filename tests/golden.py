@@ -1,6 +1,8 @@
 """Recorded trajectories of every env ID and action mode: the behaviour contract of refactors.
 
 ``python -m tests.golden`` records ``tests/data/golden.npz`` from the current code;
+``python -m tests.golden --compare 50`` prints how far the current code's first 50 steps are
+from the recording (the largest difference relative to each column's largest magnitude);
 ``tests/test_golden.py`` replays the same seeds and actions and asserts the observations,
 rewards, terminations and numeric infos equal the recording bit for bit. Re-record only in a
 commit whose message says why the behaviour changed.
@@ -68,5 +70,30 @@ def record() -> None:
     print(f"recorded {len(arrays)} arrays to {PATH}")
 
 
+def compare(steps: int) -> float:
+    """Print and return the largest difference, over every case's first ``steps`` steps, of
+    the current code from the recording, each column relative to its largest magnitude."""
+    with np.load(PATH) as f:
+        recorded = {k: f[k] for k in f.files}
+    worst = 0.0
+    for key, env_id, kwargs in cases():
+        got = rollout(env_id, kwargs, steps=steps)
+        case = 0.0
+        for name, arr in got.items():
+            want = recorded[f"{key}#{name}"][: len(arr)].astype(float)
+            arr = arr.astype(float)[: len(want)]
+            scale = np.maximum(np.abs(want).max(axis=0), 1e-12)
+            case = max(case, float((np.abs(arr - want) / scale).max()))
+        print(f"{key:45s} {case:.2e}")
+        worst = max(worst, case)
+    print(f"largest relative difference over {steps} steps: {worst:.2e}")
+    return worst
+
+
 if __name__ == "__main__":
-    record()
+    import sys
+
+    if sys.argv[1:2] == ["--compare"]:
+        compare(int(sys.argv[2]) if len(sys.argv) > 2 else 50)
+    else:
+        record()

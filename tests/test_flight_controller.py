@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -19,6 +23,7 @@ import aecom_gym  # noqa: F401  (registers the env IDs)
 from aecom_gym.control import FlightParams, Mixer, SlidingModeFlightController
 from aecom_gym.model import load_model
 
+ROOT = Path(__file__).resolve().parent.parent
 CONTROL_DT = 0.01
 HOVER = np.array([0.0, 0.0, 1.0])
 SWING_AMPLITUDE = 0.012  # m of spool take-up, antagonistic pair (1, 3)
@@ -42,14 +47,8 @@ def _fly(controller, model, duration, reference, swing=False, rates=None):
             a = SWING_AMPLITUDE * np.sin(2 * np.pi * SWING_FREQUENCY * t)
             data.ctrl[servos[0]], data.ctrl[servos[2]] = servo_hold[0] - a, servo_hold[2] + a
         if rates is None:
-            thrust = controller(
-                data.qpos[0:3],
-                data.qvel[0:3],
-                data.qpos[3:7],
-                data.qvel[3:6],
-                reference(t),
-                dt=CONTROL_DT,
-            )
+            thrust = controller(data.qpos[0:3], data.qvel[0:3], data.qpos[3:7], data.qvel[3:6],
+                                reference(t), dt=CONTROL_DT)
         else:
             thrust = controller.rates_to_thrusts(*rates(t), data.qvel[3:6])
         data.ctrl[rotors] = thrust
@@ -156,12 +155,8 @@ def test_mass_estimate_learns_an_unmodelled_payload(model, params):
 def _random_states(n, rng):
     q = rng.normal(size=(n, 4)) * [1.0, 0.2, 0.2, 0.5]
     q[:, 0] = np.abs(q[:, 0]) + 0.5
-    return (
-        rng.normal(size=(n, 3)) * 0.3 + HOVER,
-        rng.normal(size=(n, 3)),
-        q / np.linalg.norm(q, axis=1, keepdims=True),
-        rng.normal(size=(n, 3)) * 2.0,
-    )
+    return (rng.normal(size=(n, 3)) * 0.3 + HOVER, rng.normal(size=(n, 3)),
+            q / np.linalg.norm(q, axis=1, keepdims=True), rng.normal(size=(n, 3)) * 2.0)
 
 
 def test_batched_call_equals_unbatched_calls(params):
@@ -197,14 +192,8 @@ def test_reset_restores_the_mass_estimate(params):
     ctrl = SlidingModeFlightController(params)
     p = np.tile(HOVER - [0, 0, 0.2], (3, 1))
     for _ in range(10):
-        ctrl(
-            p,
-            np.zeros((3, 3)),
-            np.tile([1.0, 0, 0, 0], (3, 1)),
-            np.zeros((3, 3)),
-            HOVER,
-            dt=CONTROL_DT,
-        )
+        ctrl(p, np.zeros((3, 3)), np.tile([1.0, 0, 0, 0], (3, 1)), np.zeros((3, 3)), HOVER,
+             dt=CONTROL_DT)
     assert np.all(ctrl.mass_estimate > params.mass)  # sagging: the estimate rises
     ctrl.reset(worlds=[1])
     assert ctrl.mass_estimate[1] == params.mass and ctrl.mass_estimate[0] > params.mass
@@ -431,32 +420,14 @@ def test_ctbr_rate_loop_tracks_a_rate_step(model, params, axis):
     assert np.abs(others).max() < 0.1 * command[axis]
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "position",
-        "velocity",
-        "quaternion",
-        "angular_velocity",
-        "position_ref",
-        "velocity_ref",
-        "acceleration_ref",
-        "yaw_ref",
-    ],
-)
+@pytest.mark.parametrize("name", ["position", "velocity", "quaternion", "angular_velocity",
+                                  "position_ref", "velocity_ref", "acceleration_ref", "yaw_ref"])
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_non_finite_input_raises_naming_it(params, name, bad):
     ctrl = SlidingModeFlightController(params)
-    args = {
-        "position": HOVER,
-        "velocity": np.zeros(3),
-        "quaternion": np.array([1.0, 0, 0, 0]),
-        "angular_velocity": np.zeros(3),
-        "position_ref": HOVER,
-        "velocity_ref": np.zeros(3),
-        "acceleration_ref": np.zeros(3),
-        "yaw_ref": 0.0,
-    }
+    args = {"position": HOVER, "velocity": np.zeros(3), "quaternion": np.array([1.0, 0, 0, 0]),
+            "angular_velocity": np.zeros(3), "position_ref": HOVER, "velocity_ref": np.zeros(3),
+            "acceleration_ref": np.zeros(3), "yaw_ref": 0.0}
     args[name] = np.where(np.arange(np.size(args[name])) == 0, bad, args[name]).reshape(
         np.shape(args[name])
     )
@@ -487,4 +458,42 @@ def test_bad_shapes_and_dt_raise(params):
     ctrl(np.tile(HOVER, (2, 1)), np.zeros(3), q, np.zeros(3), HOVER, dt=CONTROL_DT)
     with pytest.raises(ValueError, match="reset"):
         ctrl(np.tile(HOVER, (3, 1)), np.zeros(3), q, np.zeros(3), HOVER, dt=CONTROL_DT)
+    with pytest.raises(ValueError, match=r"rates_cmd must have shape \(3,\) or \(2, 3\)"):
+        ctrl.rates_to_thrusts(np.full(2, 15.0), np.zeros(4), np.zeros((2, 3)))
 
+
+def _kernel_outputs(params):
+    """Thrusts and mass estimates of a few ticks through every kernel (flight tick, rate loop,
+    mixer; saturated and exact rows, tilt limit), as one vector."""
+    rng = np.random.default_rng(7)
+    n, ctrl, out = 6, SlidingModeFlightController(params), []
+    for _ in range(3):
+        p, v, q, w = _random_states(n, rng)
+        out += [ctrl(p, v, q, w, HOVER, 0.0, 0.1, rng.uniform(-3, 3, n), dt=CONTROL_DT),
+                ctrl.mass_estimate]
+    out.append(ctrl.rates_to_thrusts(rng.uniform(0, 50, n), rng.normal(size=(n, 3)),
+                                     rng.normal(size=(n, 3)) * 3.0))
+    out.append(ctrl.mix(rng.uniform(-10, 60, n), rng.normal(size=(n, 3)) * [3.0, 3.0, 0.5]))
+    return np.concatenate([np.ravel(x) for x in out])
+
+
+def test_kernels_run_the_same_code_as_python(params, tmp_path):
+    """NUMBA_DISABLE_JIT=1 runs the kernels' source as Python; the compiled code computes the
+    same numbers (to rounding: the interpreter and LLVM may evaluate libm calls differently)."""
+    from aecom_gym.control import kernels
+
+    path = tmp_path / "interpreted.npy"
+    code = ("import numpy as np; from aecom_gym.control import FlightParams, kernels\n"
+            "from aecom_gym.model import load_model\n"
+            "from tests.test_flight_controller import _kernel_outputs\n"
+            "assert not hasattr(kernels.flight_tick, 'py_func')  # plain Python\n"
+            f"np.save({str(path)!r}, _kernel_outputs(FlightParams.from_model(load_model())))\n")
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    compiled, first_tick = _kernel_outputs(params), slice(0, 24)
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") == "0":
+        assert hasattr(kernels.flight_tick, "py_func")  # this process ran the compiled code
+    assert np.any(compiled[first_tick] == 0)  # both mixer paths ran
+    np.testing.assert_allclose(np.load(path), compiled, rtol=0, atol=1e-12)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import aecom_gym  # noqa: F401  (registers the IDs)
-from aecom_gym.friction import COEFFICIENT, CapstanFriction, FrictionalPhysics
+from aecom_gym.friction import COEFFICIENT, CapstanFriction, FrictionalPhysics, ModelViews
 from aecom_gym.model import Robot, load_model
 from aecom_gym.studies import hysteresis
 
@@ -37,6 +37,25 @@ def test_straight_arm_has_no_wrap_and_no_friction():
     model, data, _, capstan = bent_bench(np.full(4, PRETENSION), steps=10)
     assert np.abs(capstan.wrap_angles(data.site_xpos[None])).max() < 1e-6
     assert not model.tendon_frictionloss.any()
+
+
+def test_a_worlds_bounds_do_not_depend_on_the_batch():
+    """The kernel's loop over worlds: each world's bounds alone equal its row in a batch, and
+    a world whose kinematics have not run (sites at 0) gets none without touching the rest."""
+    goals = np.array([PRETENSION + 0.008, PRETENSION, PRETENSION - 0.002, PRETENSION])
+    model, data, _, capstan = bent_bench(goals, steps=300)
+    xpos = np.stack([data.site_xpos, np.zeros_like(data.site_xpos), 0.98 * data.site_xpos])
+    length, velocity = np.stack([data.ten_length] * 3), np.stack([data.ten_velocity] * 3)
+    mu, k = np.array([0.15, 0.15, 0.3]), np.tile(model.tendon_stiffness[capstan.tendons], (3, 1))
+    batch = capstan.bounds(xpos, length, velocity, mu, k)
+    for w in range(3):
+        alone = capstan.bounds(xpos[w:w + 1], length[w:w + 1], velocity[w:w + 1], mu[w:w + 1],
+                               k[w:w + 1])
+        np.testing.assert_array_equal(alone[0], batch[w])
+    assert batch[0].max() > 0.1 and not batch[1].any()
+    with pytest.raises(IndexError, match="outside"):
+        views = [ModelViews(model, capstan)]
+        capstan.apply_views(views, xpos[:1], length[:1], velocity[:1], np.array([1]))
 
 
 def friction_rows(data) -> int:

@@ -26,6 +26,7 @@ ROOT = "aecom_gym"
 #: its own layer and those listed before it.
 LAYERS: dict[str, tuple[str, ...]] = {
     "helpers": ("aecom_gym._cli_args",),  # imports nothing of the package
+    "kernels": ("aecom_gym.kernels",),  # the compiled-kernel settings and helpers
     "kinematics": ("aecom_gym.kinematics",),
     "control": ("aecom_gym.control",),
     "plant physics": ("aecom_gym.model", "aecom_gym.model_params", "aecom_gym.friction",

@@ -1,6 +1,10 @@
 """The sensor model: MPU9250 errors, the Mahony filter, a flight controller on measured state."""
 
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -11,6 +15,7 @@ from aecom_gym import SensorNoise
 from aecom_gym import kinematics as kin
 from aecom_gym.envs import imu
 from aecom_gym.envs.config import NO_SENSOR_NOISE
+from aecom_gym.envs.sensing import SensorModel, TrueSignals
 
 HOVER = "AeCoM/hover-bend-v0"
 STRAIGHT = [(0.0, 0.0)]
@@ -57,6 +62,13 @@ def test_exact_sensors_are_exact():
     assert u.sensors.state.mocap.shape[1] == 1  # no latency
 
 
+def rotation_vector_quat(v):
+    """(..., 4) unit quaternions of rotation vectors ``v`` (..., 3) rad (a reference)."""
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    axis = v / np.where(angle > 0, angle, 1.0)
+    return np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], axis=-1)
+
+
 def test_mahony_with_exact_readings_and_no_correction_is_the_exact_attitude():
     rng = np.random.default_rng(0)
     st = imu.ImuState.zeros(3)
@@ -64,7 +76,7 @@ def test_mahony_with_exact_readings_and_no_correction_is_the_exact_attitude():
     st.attitude[:] = q
     for _ in range(50):
         rate = rng.normal(0, 1.0, (3, 3))
-        q = kin.quat_multiply_unchecked(q, imu._small_rotation(rate * 0.02))
+        q = kin.quat_multiply_unchecked(q, rotation_vector_quat(rate * 0.02))
         imu.mahony(st, rate, rng.normal(0, 9.8, (3, 3)), 0.02, kp=0.0, ki=0.0)
     np.testing.assert_allclose(np.abs(np.einsum("ni,ni->n", st.attitude, q)), 1.0, atol=1e-9)
 
@@ -130,3 +142,88 @@ def test_no_sensor_noise_switches_every_error_off():
         value = getattr(NO_SENSOR_NOISE, f.name)
         assert value in (0, 0.0, False), f.name
     assert aecom_gym.SensorNoise is SensorNoise
+
+
+ROOT = Path(__file__).resolve().parent.parent
+SIGNALS = [f.name for f in dataclasses.fields(TrueSignals)]
+
+
+def record_signals(path, steps=8):
+    """Save a hovering env's true signals of ``steps`` + 2 control steps to ``path`` (npz)."""
+    env = gym.make(HOVER)
+    env.reset(seed=0)
+    plant, out = env.unwrapped.plant, {k: [] for k in SIGNALS}
+    for _ in range(steps + 2):
+        env.step(env.action_space.sample())
+        s = plant.true_signals(plant.tensions())
+        for k in SIGNALS:
+            out[k].append(getattr(s, k)[0].copy())
+    np.savez(path, **{k: np.array(v) for k, v in out.items()})
+
+
+def replay_sensors(path, worlds=(0, 1, 2), fusion=True):
+    """Readings, flight inputs and final sensor states of a ``SensorModel`` of len(worlds)
+    worlds fed the signals ``record_signals`` saved, world k from step t + ``worlds[k]``, as
+    column views of one array as the plant hands them over; name -> array."""
+    with np.load(path) as f:
+        rec = {k: f[k] for k in SIGNALS}
+    noise = dataclasses.replace(SensorNoise(), imu_fusion=fusion, mocap_latency_steps=2)
+    sm = SensorModel(noise, 0.02, 0.01, 4096, len(worlds), flight_ticks=2)
+    for i, w in enumerate(worlds):
+        sm.rngs[i] = np.random.default_rng(w)
+        sm.turn_on(i, sm.rngs[i])
+
+    def signals(t):
+        wide = np.concatenate([rec[k][[t + w for w in worlds]] for k in SIGNALS], axis=1)
+        ends = np.cumsum([rec[k].shape[1] for k in SIGNALS])
+        return TrueSignals(**{k: wide[:, end - rec[k].shape[1]:end]
+                              for k, end in zip(SIGNALS, ends, strict=True)})
+
+    sm.start(np.arange(len(worlds)), signals(0))
+    out = {}
+    for t in range(len(rec["tip_quat"]) - 2):
+        s = signals(t)
+        for k, v in vars(sm.read(s)).items():
+            out[f"{t}/{k}"] = v.copy()
+        for tick in range(2):
+            flight = sm.flight_inputs(s.uav_position, s.uav_velocity, s.body_quat, s.body_gyro,
+                                      tick)
+            for k, v in enumerate(flight):
+                out[f"{t}/flight{tick}/{k}"] = v.copy()
+    for owner, st in sm.states().items():
+        out.update({f"{owner}/{k}": v.copy() for k, v in st.save(np.arange(len(worlds))).items()})
+    return out
+
+
+@pytest.fixture(scope="module")
+def signals_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sensing") / "signals.npz"
+    record_signals(path)
+    return path
+
+
+@pytest.mark.parametrize("fusion", [True, False])
+def test_sensor_kernels_compiled_equal_their_python_source(signals_file, tmp_path, fusion):
+    """One code path: the kernels run as plain Python (``NUMBA_DISABLE_JIT=1``, in a fresh
+    process) give the compiled readings, flight inputs and states to rounding."""
+    out = tmp_path / "python.npz"
+    code = ("import numpy as np; from aecom_gym.envs import sensing_kernels as k; "
+            "assert type(k.read_worlds).__name__ == 'function', 'compiled'; "
+            "from tests.test_sensing import replay_sensors; "
+            f"np.savez({str(out)!r}, **replay_sensors({str(signals_file)!r}, fusion={fusion}))")
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True,
+                   env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
+    compiled = replay_sensors(signals_file, fusion=fusion)
+    with np.load(out) as python:
+        assert sorted(python.files) == sorted(compiled)
+        for k, v in compiled.items():
+            np.testing.assert_allclose(python[k], v, rtol=1e-12, atol=1e-12, err_msg=k)
+
+
+def test_a_worlds_readings_do_not_depend_on_the_others(signals_file):
+    """Three worlds read together equal each read alone, bit for bit."""
+    together = replay_sensors(signals_file, worlds=(0, 1, 2))
+    for i, w in enumerate((0, 1, 2)):
+        alone = replay_sensors(signals_file, worlds=(w,))
+        for k, v in alone.items():
+            np.testing.assert_array_equal(together[k][i], v[0], err_msg=f"{k} world {w}")

@@ -59,7 +59,10 @@ max_collective_boost     0                   N            mixer: collective rise
 collective_floor         weight / 2          N            mixer: collective always available
 =======================  ==================  ===========  ====================================
 
-No Python loop over worlds; a world's thrusts do not depend on the other worlds in the batch.
+Each tick is one call of a compiled kernel (:mod:`aecom_gym.control.kernels`, which runs the
+laws above as one world's scalar code in a loop over the worlds); this class holds the gains, the
+mixer table and the mass estimates. A world's thrusts do not depend on the other worlds in the
+batch.
 """
 
 from __future__ import annotations
@@ -69,54 +72,28 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from aecom_gym.control.mixer import Mixer, rows_matmul
-from aecom_gym.control.params import FlightParams
-from aecom_gym.kinematics import (
-    bilinear_table,
-    canonical_quat,
-    quat_conj_multiply_unchecked,
-    quat_multiply_unchecked,
+from aecom_gym.control.inputs import InputBuffer
+from aecom_gym.control.kernels import (
+    FLIGHT_INPUTS,
+    GAINS,
+    OK,
+    RATE_INPUTS,
+    columns,
+    flight_tick,
+    pack,
+    rates_tick,
 )
+from aecom_gym.control.mixer import Mixer
+from aecom_gym.control.params import FlightParams
 
 __all__ = ["FlightParams", "SlidingModeFlightController"]
 
-
-# a x b as a bilinear table: outer(a, b).reshape(-1) @ _CROSS.reshape(9, 3).
-_CROSS = bilinear_table(
-    [(0, 1, 2, 1), (1, 0, 2, -1), (1, 2, 0, 1), (2, 1, 0, -1), (2, 0, 1, 1), (0, 2, 1, -1)],
-    (3, 3, 3),
-)
-# U -> [U_z, -U_y, U_x, 0]: adding |U| to the first entry gives the unnormalised tilt quaternion.
-_TILT = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
-# q_yaw = cos(psi/2 - _YAW_SHIFT) * _YAW_MASK = [cos(psi/2), 0, 0, sin(psi/2)]
-_YAW_SHIFT = np.array([0.0, 0.0, 0.0, 0.5 * np.pi])
-_YAW_MASK = np.array([1.0, 0.0, 0.0, 1.0])
-
-#: (name, width) of each input in the controller's one float64 buffer, in column order; the
-#: outer loop reads the first five, [p, v, p_d, v_d, a_d], as one block.
-_FIELDS = (("position", 3), ("velocity", 3), ("position_ref", 3), ("velocity_ref", 3),
-           ("acceleration_ref", 3), ("quaternion", 4), ("angular_velocity", 3), ("yaw_ref", 1))
+#: (name, width) of each input in the controller's one float64 buffer, in column order
+_FIELDS = FLIGHT_INPUTS
+_COLUMNS = columns(_FIELDS)
 #: the order ``__call__`` takes them in (and checks them in)
 _ARGUMENTS = ("position", "velocity", "quaternion", "angular_velocity", "position_ref",
               "velocity_ref", "acceleration_ref", "yaw_ref")
-
-
-def _columns(fields: tuple[tuple[str, int], ...]) -> dict[str, slice]:
-    out, start = {}, 0
-    for name, width in fields:
-        out[name] = slice(start, start + width)
-        start += width
-    return out
-
-
-_COLUMNS = _columns(_FIELDS)
-# The same columns as module constants, for the per-call code.
-_P, _V, _P_D, _V_D, _A_D, _Q, _W, _YAW = (_COLUMNS[name] for name, _ in _FIELDS)
-_BUFFER_WIDTH = _COLUMNS[_FIELDS[-1][0]].stop
-_OUTER_INPUTS = slice(_COLUMNS["position"].start, _COLUMNS["acceleration_ref"].stop)
-#: columns of the outer loop's linear map ``x @ _outer_map``: [a_d - K_pos v_e, S_p, C_pos S_p]
-_PHI_LIN, _S_P, _C_S_P = _columns((("phi_lin", 3), ("s_p", 3), ("c_s_p", 3))).values()
-_S_Z = _S_P.start + 2  # the vertical component of S_p
 
 
 def _gains(value, name: str) -> np.ndarray:
@@ -141,8 +118,8 @@ class SlidingModeFlightController:
     for the control laws and conventions, ``docs/design/flight-controller.md`` for the design.
     The defaults were tuned on the AeCoM model at 100 Hz (stable at 50 Hz as well) with the
     motor lag and the swinging arm.
-    Gains are read once, at construction (they are folded into precomputed matrices); to change
-    them, build a new controller.
+    Gains are read once, at construction (they are packed into the kernels' gain vector); to
+    change them, build a new controller.
 
     Args:
         params: physical parameters, usually ``FlightParams.from_model(model)``.
@@ -212,23 +189,17 @@ class SlidingModeFlightController:
         self.adaptation_rate, self.max_tilt = float(adaptation_rate), float(max_tilt)
         self.mass_bounds, self.initial_mass = (float(lo), float(hi)), m0
 
-        # x @ outer_map for x = [p, v, p_d, v_d, a_d] gives [a_d - K v_e, S_p, C_pos S_p].
-        k, eye, zero = np.diag(self.k_pos), np.eye(3), np.zeros((3, 3))
-        s_map = np.vstack([k, eye, -k, -eye, zero])
-        phi_map = np.vstack([zero, -k, zero, k, eye])
-        self._outer_map = np.hstack([phi_map, s_map, s_map * self.c_pos])
-        self._g_e3 = np.array([0.0, 0.0, params.gravity])
-        self._ck_q = self.c_q * self.k_q
-        # (w (x) w) @ gyro_map = w x (J w).
-        self._gyro_map = np.einsum("jki,kl->jli", _CROSS, params.inertia).reshape(9, 3)
-
+        # what the kernels read: the gains, folded where the law multiplies two of them
+        self._gains = pack(
+            GAINS, k_pos=self.k_pos, c_pos=self.c_pos, c_q=self.c_q, ck_q=self.c_q * self.k_q,
+            c_rate=self.c_rate, inertia=params.inertia, gravity=params.gravity,
+            adaptation_rate=self.adaptation_rate, mass_min=lo, mass_max=hi,
+            min_force_z=0.05 * params.mass * params.gravity, tan_tilt=math.tan(self.max_tilt))
         self.mixer = Mixer(params.allocation, params.min_thrust, params.max_thrust,
                            max_collective_boost=self.max_collective_boost,
                            collective_floor=self.collective_floor)
-        self._tan_tilt = math.tan(self.max_tilt)
-        self._tan2_tilt = self._tan_tilt**2
-        self._min_uz = 0.05 * params.mass * params.gravity
-        self._buf = np.empty((1, _BUFFER_WIDTH))
+        self._inputs = InputBuffer(_FIELDS)
+        self._rate_inputs = InputBuffer(RATE_INPUTS)
         self._batched = False
         self._m_init: float | np.ndarray = m0
         self._m_hat: np.ndarray | None = None
@@ -292,11 +263,12 @@ class SlidingModeFlightController:
             ValueError: on NaN/inf in an input (naming it), a shape that does not fit, dt <= 0,
                 or a batch size other than the mass estimate's (``reset()`` first).
         """
-        buf = self._gather(position, velocity, quaternion, angular_velocity, position_ref,
-                           velocity_ref, acceleration_ref, yaw_ref)
+        self._batched = np.ndim(position) == 2
+        n = len(position) if self._batched else 1
+        buf = self._inputs.fill(n, (position, velocity, position_ref, velocity_ref,
+                                    acceleration_ref, quaternion, angular_velocity, yaw_ref))
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive finite time in s, got {dt!r}")
-        n = buf.shape[0]
         m_hat = self._m_hat
         if m_hat is None:
             m_hat = np.broadcast_to(self._m_init, (n,)).astype(float)
@@ -305,13 +277,11 @@ class SlidingModeFlightController:
                 f"a batch of {n} worlds, but the mass estimate has "
                 f"{m_hat.shape[0]}; call reset() to change the batch size"
             )
-        force, norm_u = self._outer_loop(buf[:, _OUTER_INPUTS], m_hat, dt)
-        collective, q_e_vec = self._attitude_error(force, norm_u, buf[:, _YAW], buf[:, _Q])
-        # Inner loop: tau = w x (J w) - C_q (w + K_q q_e_vec).
-        w = buf[:, _W]
-        torque = self._gyroscopic(w)
-        torque -= self.c_q * w + self._ck_q * q_e_vec
-        thrusts = self.mixer(collective, torque)
+        thrusts = np.empty((n, 4))
+        status = flight_tick(buf, m_hat, float(dt), self._gains, self.mixer.table, thrusts)
+        if status != OK:  # m_hat and thrusts untouched
+            self._inputs.raise_rejected(status, _ARGUMENTS, "state and reference")
+        self._m_hat = m_hat
         return thrusts if self._batched else thrusts[0]
 
     def rates_to_thrusts(self, collective, rates_cmd, angular_velocity) -> np.ndarray:
@@ -326,17 +296,21 @@ class SlidingModeFlightController:
 
         Returns:
             (4,) or (N, 4) rotor thrusts, batched if any input is.
+
+        Raises:
+            ValueError: on NaN/inf in an input or a shape that does not fit (naming it).
         """
-        collective = _finite("collective", collective)
-        rates_cmd = _finite("rates_cmd", rates_cmd)
-        w = _finite("angular_velocity", angular_velocity)
-        batched = w.ndim == 2 or rates_cmd.ndim == 2 or collective.ndim == 1
-        w = np.atleast_2d(w)
-        n = max(w.shape[0], np.atleast_2d(rates_cmd).shape[0], collective.size)
-        w = np.broadcast_to(w, (n, 3))
-        torque = self._gyroscopic(w)
-        torque -= self.c_rate * (w - rates_cmd)
-        thrusts = self.mixer(np.broadcast_to(collective, (n,)), torque)
+        values = (collective, rates_cmd, angular_velocity)
+        n, batched = 1, False
+        for value, batched_ndim in zip(values, (1, 2, 2), strict=True):
+            if np.ndim(value) == batched_ndim:
+                n, batched = max(n, len(value)), True
+        buf = self._rate_inputs.fill(n, values)
+        thrusts = np.empty((n, 4))
+        status = rates_tick(buf, self._gains, self.mixer.table, thrusts)
+        if status != OK:
+            self._rate_inputs.raise_rejected(status, [name for name, _ in RATE_INPUTS],
+                                             "collective and rates")
         return thrusts if batched else thrusts[0]
 
     def mix(self, collective, torque) -> np.ndarray:
@@ -356,87 +330,3 @@ class SlidingModeFlightController:
         n = max(torque.shape[0], collective.size)
         thrusts = self.mixer(np.broadcast_to(collective, (n,)), np.broadcast_to(torque, (n, 3)))
         return thrusts if batched else thrusts[0]
-
-    # --- internals ---------------------------------------------------------------------------
-
-    def _outer_loop(self, x: np.ndarray, m_hat: np.ndarray,
-                    dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Force command U (N, 3), tilt-limited, and its norm (N,) from x = [p, v, p_d, v_d, a_d]
-        (N, 15); updates the projected mass estimate."""
-        lin = rows_matmul(x, self._outer_map)  # [a_d - K v_e, S_p, C_pos S_p]
-        phi = lin[:, _PHI_LIN] + self._g_e3
-        force = m_hat[:, None] * phi - lin[:, _C_S_P]
-        m_hat = m_hat - (dt * self.adaptation_rate) * (lin[:, _S_Z] * phi[:, 2])  # vertical only
-        self._m_hat = np.minimum(np.maximum(m_hat, self.mass_bounds[0]), self.mass_bounds[1])
-        # Limit the tilt (and keep U_z > 0, where the attitude is defined). Skipped when no world
-        # needs it; where one does, the others get a factor of exactly 1, so the result is the same.
-        f2 = force * force
-        h2 = f2[:, 0] + f2[:, 1]
-        u_z = force[:, 2]
-        if not ((u_z >= self._min_uz).all() and (h2 <= self._tan2_tilt * f2[:, 2]).all()):
-            u_z = np.maximum(u_z, self._min_uz)
-            scale = np.minimum(1.0, u_z * self._tan_tilt / np.sqrt(h2 + 1e-30))
-            force[:, 0:2] *= scale[:, None]
-            force[:, 2] = u_z
-            f2 = force * force
-        return force, np.sqrt(f2.sum(axis=1))
-
-    @staticmethod
-    def _attitude_error(force: np.ndarray, norm_u: np.ndarray, yaw: np.ndarray,
-                        q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Collective thrust (N,) and attitude error vector q_e_vec (N, 3) for the force command
-        U (N, 3) of norm ``norm_u``, the yaw set point (N, 1) and the attitude q (N, 4)."""
-        # Attitude set point q_d = q_tilt (x) q_yaw with q_tilt ~ [|U| + U_z, -U_y, U_x, 0], and
-        # the error q_e = q_d* (x) q, normalised once at the end (|q_d* (x) q| = |q_d| |q|).
-        q_tilt = rows_matmul(force, _TILT)
-        q_tilt[:, 0] += norm_u
-        q_yaw = np.cos(yaw * 0.5 - _YAW_SHIFT) * _YAW_MASK
-        q_e = quat_conj_multiply_unchecked(quat_multiply_unchecked(q_tilt, q_yaw), q)
-        q_e2 = q_e * q_e
-        norm2 = q_e2.sum(axis=1)
-        q_e_vec = canonical_quat(q_e, (1.0 / np.sqrt(norm2))[:, None])[:, 1:4]
-        # Collective U . (R e3) = |U| (R_d e3) . (R_d R_e e3) = |U| (1 - 2 (x_e^2 + y_e^2)).
-        collective = norm_u * (1.0 - 2.0 * (q_e2[:, 1] + q_e2[:, 2]) / norm2)
-        return collective, q_e_vec
-
-    def _gyroscopic(self, w: np.ndarray) -> np.ndarray:
-        """``w x (J w)`` (N, 3) for body rates w (N, 3), as ``(w (x) w) @ gyro_map``."""
-        return rows_matmul((w[:, :, None] * w[:, None, :]).reshape(len(w), 9), self._gyro_map)
-
-    def _gather(self, position, velocity, quaternion, angular_velocity, position_ref,
-                velocity_ref, acceleration_ref, yaw_ref) -> np.ndarray:
-        # One buffer holds every input (``_FIELDS``): one float64 conversion and one finiteness
-        # check.
-        self._batched = np.ndim(position) == 2
-        n = len(position) if self._batched else 1
-        if self._buf.shape[0] != n:
-            self._buf = np.empty((n, _BUFFER_WIDTH))
-        buf = self._buf
-        try:
-            buf[:, _P] = position
-            buf[:, _V] = velocity
-            buf[:, _P_D] = position_ref
-            buf[:, _V_D] = velocity_ref
-            buf[:, _A_D] = acceleration_ref
-            buf[:, _Q] = quaternion
-            buf[:, _W] = angular_velocity
-            buf[:, _YAW.start] = yaw_ref
-        except (ValueError, TypeError):
-            values = (position, velocity, quaternion, angular_velocity, position_ref,
-                      velocity_ref, acceleration_ref, yaw_ref)
-            for name, value in zip(_ARGUMENTS, values, strict=True):
-                cols = _COLUMNS[name]
-                width = cols.stop - cols.start
-                try:
-                    buf[:, cols] = np.reshape(value, (-1, width))
-                except (ValueError, TypeError) as err:
-                    shape = f"({width},) or ({n}, {width})" if width > 1 else f"() or ({n},)"
-                    raise ValueError(f"{name} must have shape {shape}, got {np.shape(value)}"
-                                     ) from err
-            raise
-        if not math.isfinite(np.add.reduce(buf, axis=None)):
-            for name in _ARGUMENTS:
-                if not np.isfinite(buf[:, _COLUMNS[name]]).all():
-                    raise ValueError(f"{name} contains NaN or inf")
-            raise ValueError("state and reference too large to be physical (their sum overflows)")
-        return buf

@@ -10,21 +10,30 @@ gyro and accelerometer only: no magnetometer near the rotor motors), so its erro
 persistent within an episode, differs between episodes and grows under acceleration (the
 filter takes the specific force for gravity).
 
+The per-step pieces (``raw_reading``, ``sensor_attitude``, ``mahony_update``, ``settle_world``)
+are kernels on one world's rows (``aecom_gym.kernels``): the sensor model's kernels call them
+inside their loop over worlds. ``mahony`` and ``settle`` run them over every (listed) world of
+an ``ImuState``. ``work`` arguments are scratch rows of at least ``WORK`` floats, allocated once
+per kernel call, so the loop over worlds allocates nothing.
+
 The magnitudes and their sources are ``aecom_gym.envs.config.SensorNoise``'s.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from aecom_gym import kinematics as kin
+from aecom_gym.kernels import kernel
+from aecom_gym.kernels.quat import quat_mul, quat_to_mat, small_rotation
 from aecom_gym.tasks.state import WorldBatch, per_world
 
-_UP = np.array([0.0, 0.0, 1.0])
-#: standard-normal draws per world for one episode's turn-on errors (``ImuErrors.draw``)
+#: standard-normal draws per world for one episode's turn-on errors (``draw_errors``)
 TURN_ON_DRAWS = 3 + 3 + 9 + 9 + 3
+#: floats of scratch the row kernels below need (``work``)
+WORK = 24
 
 
 @dataclass
@@ -41,12 +50,17 @@ class ImuState(WorldBatch):
 
 
 def draw_errors(st: ImuState, w: int, z: np.ndarray, noise) -> None:
-    """World ``w``'s turn-on errors from ``TURN_ON_DRAWS`` standard normals ``z``."""
+    """World ``w``'s turn-on errors from ``TURN_ON_DRAWS`` standard normals ``z``: biases
+    ``z[0:3]`` (gyro), ``z[3:6]`` (accelerometer); gains from ``z[6:15]`` (gyro) and
+    ``z[15:24]`` (accelerometer), each 3 scale factors then 6 cross-axis terms in the order
+    (01, 02, 10, 12, 20, 21); the mounting's rotation vector ``z[24:27]``. Reset time only."""
     st.gyro_bias[w] = noise.imu_gyro_bias_std * z[0:3]
     st.accel_bias[w] = noise.imu_accel_bias_std * z[3:6]
     mis = noise.imu_misalignment_std * z[24:27]  # small rotation vector, rad
-    mount = _small_rotation(mis)
-    Mt = kin.quat_to_mat_unchecked(mount[None])[0].T
+    mount, R = np.empty(4), np.empty(9)
+    small_rotation(mis[0], mis[1], mis[2], mount)
+    quat_to_mat(mount, R)
+    Mt = R.reshape(3, 3).T
     for name, draws in (("gyro_gain", z[6:15]), ("accel_gain", z[15:24])):
         E = np.diag(noise.imu_scale_std * draws[0:3])
         off = noise.imu_cross_axis_std * draws[3:9]
@@ -56,57 +70,105 @@ def draw_errors(st: ImuState, w: int, z: np.ndarray, noise) -> None:
     st.integral[w] = 0.0
 
 
-def raw(gain: np.ndarray, x: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """(N, 3) raw readings ``gain x + bias`` of true body-frame vectors ``x`` (N, 3)."""
-    return np.einsum("nij,nj->ni", gain, x) + bias
+@kernel
+def raw_reading(gain, x, bias, out):
+    """``out`` (3,) = ``gain x + bias``: the raw reading (sensor frame) of a true body-frame
+    vector ``x`` (3,) through a (3, 3) ``gain`` and a (3,) ``bias``, before white noise."""
+    for i in range(3):
+        out[i] = (gain[i, 0] * x[0] + gain[i, 1] * x[1] + gain[i, 2] * x[2]) + bias[i]
 
 
-def sensor_attitude(body_quat: np.ndarray, mount: np.ndarray) -> np.ndarray:
-    """(N, 4) the sensor frame's attitude: the body's composed with the mounting."""
-    return kin.quat_multiply_unchecked(body_quat, mount)
+@kernel
+def sensor_attitude(body_quat, mount, out):
+    """``out`` (4,) = the sensor frame's attitude (world): the body's ``body_quat`` (4,)
+    composed with the mounting ``mount`` (4,)."""
+    quat_mul(body_quat, mount, out)
 
 
-def settle(st: ImuState, worlds: np.ndarray, body_quat: np.ndarray,
-           accel: np.ndarray) -> None:
-    """Start the filter of ``worlds`` converged at rest: the true sensor attitude, tilted so
-    that its "up" is the measured (biased, misaligned) specific force, as a filter that has
-    run on the resting robot before the episode reads it. ``accel`` (N, 3) is the raw
-    accelerometer reading at rest."""
-    q_s = sensor_attitude(body_quat[worlds], st.mount[worlds])
-    v_true = kin.quat_to_mat_unchecked(q_s)[:, 2, :]  # world up in the sensor frame
-    v_meas = accel[worlds] / np.linalg.norm(accel[worlds], axis=1, keepdims=True)
-    st.attitude[worlds] = kin.quat_multiply_unchecked(q_s, _rotation_between(v_meas, v_true))
-
-
-def mahony(st: ImuState, gyro: np.ndarray, accel: np.ndarray, dt: float, kp: float,
-           ki: float) -> np.ndarray:
-    """One filter update of every world from the step's mean gyro and accelerometer (sensor
-    frame); returns the new attitude estimates (N, 4), also kept in ``st.attitude``.
+@kernel
+def mahony_update(attitude, integral, gyro, accel, dt, kp, ki, work):
+    """One Mahony filter update of one world, in place: ``attitude`` (4,) the estimate of the
+    sensor frame (world), ``integral`` (3,) rad/s, from the step's mean ``gyro`` (3,) rad/s
+    and ``accel`` (3,) m/s^2 (sensor frame), over ``dt`` s with gains ``kp`` 1/s, ``ki``
+    1/s^2.
 
     ``e = a/|a| x v`` with ``v`` the estimated up in the sensor frame; the rate integrated is
     ``w + kp e + ki int(e)``. With exact readings and ``kp = ki = 0`` this is the exact
     attitude: the mean rate of a step is its exact rotation.
     """
-    q = st.attitude
-    v = kin.quat_to_mat_unchecked(q)[:, 2, :]
-    a = accel / np.maximum(np.linalg.norm(accel, axis=1, keepdims=True), 1e-9)
-    e = np.cross(a, v)
-    st.integral += ki * e * dt
-    rate = gyro + kp * e + st.integral
-    q = kin.quat_multiply_unchecked(q, _small_rotation(rate * dt))
-    st.attitude = q / np.linalg.norm(q, axis=1, keepdims=True)
+    R, dq, q = work[0:9], work[9:13], work[13:17]
+    quat_to_mat(attitude, R)
+    v0, v1, v2 = R[6], R[7], R[8]  # world up in the sensor frame: R's last row
+    norm = math.sqrt(accel[0] * accel[0] + accel[1] * accel[1] + accel[2] * accel[2])
+    if norm < 1e-9:  # no reading at all (free fall): no correction rather than 0 / 0
+        norm = 1e-9
+    a0, a1, a2 = accel[0] / norm, accel[1] / norm, accel[2] / norm
+    e0, e1, e2 = a1 * v2 - a2 * v1, a2 * v0 - a0 * v2, a0 * v1 - a1 * v0
+    integral[0] += ki * e0 * dt
+    integral[1] += ki * e1 * dt
+    integral[2] += ki * e2 * dt
+    small_rotation((gyro[0] + kp * e0 + integral[0]) * dt,
+                   (gyro[1] + kp * e1 + integral[1]) * dt,
+                   (gyro[2] + kp * e2 + integral[2]) * dt, dq)
+    quat_mul(attitude, dq, q)
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        attitude[i] = q[i] / norm
+
+
+@kernel
+def settle_world(attitude, body_quat, mount, accel_gain, accel_bias, gravity, work):
+    """Start one world's filter converged at rest, in place: ``attitude`` (4,) becomes the
+    true sensor attitude of the body at ``body_quat`` (4,), tilted so that its "up" is the
+    raw (biased, misaligned: ``accel_gain`` (3, 3), ``accel_bias`` (3,)) accelerometer
+    reading of the resting specific force, ``gravity`` m/s^2 up, as a filter that has run on
+    the resting robot before the episode reads it. ``mount`` (4,) the sensor's mounting."""
+    R, f, m, qs, dq = work[0:9], work[9:12], work[12:15], work[15:19], work[19:23]
+    quat_to_mat(body_quat, R)
+    # at rest the specific force is gravity's reaction alone: R^T (0, 0, g)
+    f[0], f[1], f[2] = R[6] * gravity, R[7] * gravity, R[8] * gravity
+    raw_reading(accel_gain, f, accel_bias, m)
+    norm = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+    m0, m1, m2 = m[0] / norm, m[1] / norm, m[2] / norm
+    sensor_attitude(body_quat, mount, qs)
+    quat_to_mat(qs, R)
+    v0, v1, v2 = R[6], R[7], R[8]  # world up in the sensor frame
+    # the shortest rotation taking the measured up onto the true one: (1 + m.v, m x v), normed
+    dq[0] = 1.0 + (m0 * v0 + m1 * v1 + m2 * v2)
+    dq[1] = m1 * v2 - m2 * v1
+    dq[2] = m2 * v0 - m0 * v2
+    dq[3] = m0 * v1 - m1 * v0
+    norm = math.sqrt(dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2] + dq[3] * dq[3])
+    for i in range(4):
+        dq[i] = dq[i] / norm
+    quat_mul(qs, dq, attitude)
+
+
+@kernel
+def _mahony_worlds(attitude, integral, gyro, accel, dt, kp, ki):
+    work = np.empty(WORK)
+    for w in range(attitude.shape[0]):
+        mahony_update(attitude[w], integral[w], gyro[w], accel[w], dt, kp, ki, work)
+
+
+@kernel
+def _settle_worlds(worlds, attitude, body_quat, mount, accel_gain, accel_bias, gravity):
+    work = np.empty(WORK)
+    for w in worlds:
+        settle_world(attitude[w], body_quat[w], mount[w], accel_gain[w], accel_bias[w],
+                     gravity, work)
+
+
+def mahony(st: ImuState, gyro: np.ndarray, accel: np.ndarray, dt: float, kp: float,
+           ki: float) -> np.ndarray:
+    """``mahony_update`` of every world of ``st`` from (N, 3) ``gyro`` and ``accel``; returns
+    ``st.attitude`` (N, 4), updated in place."""
+    _mahony_worlds(st.attitude, st.integral, gyro, accel, float(dt), float(kp), float(ki))
     return st.attitude
 
 
-def _small_rotation(v: np.ndarray) -> np.ndarray:
-    """Quaternions (..., 4) of rotation vectors ``v`` (..., 3), rad."""
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    scale = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5)
-    return np.concatenate([np.cos(half), v * scale], axis=-1)
-
-
-def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, 4) the shortest rotations taking unit vectors ``a`` onto ``b`` (N, 3)."""
-    q = np.concatenate([1.0 + np.einsum("ni,ni->n", a, b)[:, None], np.cross(a, b)], axis=1)
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
+def settle(st: ImuState, worlds: np.ndarray, body_quat: np.ndarray, gravity: float) -> None:
+    """``settle_world`` of the listed ``worlds`` (int indices) of ``st``, the bodies at
+    (N, 4) ``body_quat``, ``gravity`` m/s^2."""
+    _settle_worlds(np.asarray(worlds, dtype=np.int64), st.attitude, body_quat, st.mount,
+                   st.accel_gain, st.accel_bias, float(gravity))

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym.control.flight import FlightParams, SlidingModeFlightController
+from aecom_gym.envs import health
 from aecom_gym.envs.config import (
     NO_RANDOMIZATION,
     NO_SENSOR_NOISE,
@@ -341,22 +342,21 @@ class SimPlant:
         # velocity bound and the joint ranges catch blow-ups that are still finite (NaN
         # compares False too).
         ph, scene = self.physics, self.scene
-        fast = ~(np.abs(ph.qvel).max(axis=1) < 1e3)
-        q = ph.qpos[:, scene.limited_qpos]
-        inside = ((q >= scene.limited_lo) & (q <= scene.limited_hi)).all(axis=1)
-        return (ph.warning_counts() > self.state.warnings0) | fast | ~inside
+        out = np.empty(self.num_worlds, dtype=bool)
+        health.runaway(ph.qpos, ph.qvel, scene.limited_qpos, scene.limited_lo,
+                       scene.limited_hi, out)
+        return (ph.warning_counts() > self.state.warnings0) | out
 
     def crashed(self, tension: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
         """(N,) a tendon above the structural limit, or the UAV below the ground clearance,
         tilted past 60 deg or further than 3 m from its ``setpoint`` (N, 3) m."""
         ids, ph = self.robot.ids, self.physics
-        over = tension.max(axis=1) > self.robot.params.structural_load_limit
-        if ids.root_qpos is None:
-            return over
-        away = ph.qpos[:, ids.root_position] - setpoint
-        return (over | (ph.qpos[:, ids.root_position.start + 2] < GROUND_CLEARANCE)
-                | (ph.xmat[:, ids.uav_body, 8] < _COS_TILT_LIMIT)
-                | ((away * away).sum(axis=1) > MAX_SETPOINT_DISTANCE**2))
+        root = -1 if ids.root_qpos is None else ids.root_position.start
+        out = np.empty(self.num_worlds, dtype=bool)
+        health.crashed(tension, self.robot.params.structural_load_limit, ph.qpos, root,
+                       ph.xmat[:, ids.uav_body, 8], setpoint, GROUND_CLEARANCE,
+                       _COS_TILT_LIMIT, MAX_SETPOINT_DISTANCE, out)
+        return out
 
     def __getstate__(self):
         if self.num_worlds > 1:

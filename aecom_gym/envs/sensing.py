@@ -1,8 +1,11 @@
 """The sensor model of the AeCoM envs (``SensorModel``), on a leading axis of worlds: what a
 policy and the built-in flight controller read, from the true signals, by channel name.
 
-Every function works row by row (elementwise, or reductions within a row), so a world's
-readings do not depend on how many worlds are computed with it.
+The per-step computation is two kernels (``aecom_gym.envs.sensing_kernels``: ``read_worlds``
+per control step, ``flight_worlds`` per flight tick) that run every world's row through the
+same scalar code, so a world's readings do not depend on how many worlds are computed with it.
+This module owns the state, the generators and the magnitudes, and re-exports the channel
+layouts the kernels index.
 """
 
 from __future__ import annotations
@@ -12,31 +15,38 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aecom_gym import kinematics as kin
 from aecom_gym.envs import imu
 from aecom_gym.envs.config import SensorNoise
-from aecom_gym.tasks.observation import Readings, layout_of
+from aecom_gym.envs.sensing_kernels import (
+    ADDITIVE,
+    ATTITUDES,
+    FLIGHT,
+    FLIGHT_CHANNELS,
+    FLIGHT_DIM,
+    FLIGHT_OUT,
+    FLIGHT_OUT_DIM,
+    MOCAP,
+    MOCAP_DIM,
+    NOISE,
+    NOISE_CHANNELS,
+    NOISE_DIM,
+    READING,
+    READING_DIM,
+    flight_worlds,
+    read_worlds,
+)
+from aecom_gym.tasks.observation import Readings
 from aecom_gym.tasks.state import WorldBatch, per_world
 
-#: one standard-normal draw per world and control step, in this channel order: first the
-#: additive channels (``SensorModel.read`` packs its readings in this order: one add for all of
-#: them), then the two attitudes (tip, body) and the bias walks
-NOISE_CHANNELS = (
-    ("uav_position", 3), ("uav_velocity", 3), ("uav_rates", 3), ("tensions", 4),
-    ("imu_gyro", 3), ("imu_accel", 3),
-    ("imu_attitude", 3), ("uav_attitude", 3),
-    ("gyro_bias_walk", 3), ("accel_bias_walk", 3), ("body_gyro_bias_walk", 3),
-)  # fmt: skip
-NOISE = layout_of(NOISE_CHANNELS)  # channel -> slice of the draw
-NOISE_DIM = NOISE["body_gyro_bias_walk"].stop
-ADDITIVE = NOISE["imu_accel"].stop  # the additive channels come first
-ATTITUDES = slice(ADDITIVE, NOISE["uav_attitude"].stop)  # (tip, body), 3 each
-#: per flight-controller tick: the motion-capture pose and velocity and the body gyro it flies on
-FLIGHT_CHANNELS = (("position", 3), ("velocity", 3), ("attitude", 3), ("rates", 3))
-FLIGHT = layout_of(FLIGHT_CHANNELS)
-FLIGHT_DIM = FLIGHT["rates"].stop
-#: a motion-capture sample in the latency buffer
-MOCAP = layout_of((("position", 3), ("velocity", 3), ("quat", 4)))
+__all__ = [
+    "ADDITIVE", "ATTITUDES", "FLIGHT", "FLIGHT_CHANNELS", "FLIGHT_DIM", "MOCAP", "MOCAP_DIM",
+    "NOISE", "NOISE_CHANNELS", "NOISE_DIM", "READING", "READING_DIM", "SensorModel",
+    "SensorState", "TrueSignals", "flight_scale", "noise_scale",
+]  # fmt: skip
+
+# the columns of flight_worlds' outputs
+_F_POS, _F_VEL, _F_QUAT, _F_RATES = (FLIGHT_OUT[k] for k in ("position", "velocity", "quat",
+                                                             "rates"))
 
 
 def noise_scale(n: SensorNoise, dt: float) -> np.ndarray:
@@ -59,30 +69,6 @@ def flight_scale(n: SensorNoise) -> np.ndarray:
     std = {"position": n.uav_position_std, "velocity": n.uav_velocity_std,
            "attitude": n.uav_attitude_std, "rates": n.imu_gyro_std}
     return np.concatenate([np.full(size, std[name]) for name, size in FLIGHT_CHANNELS])
-
-
-def rotate_quat(q: np.ndarray, small_angle: np.ndarray) -> np.ndarray:
-    """(..., 4) attitudes ``q`` composed with small body-frame rotations (..., 3) (rad)."""
-    dq = np.empty(small_angle.shape[:-1] + (4,))
-    dq[..., 0] = 1.0
-    dq[..., 1:] = 0.5 * small_angle
-    dq /= np.sqrt(np.einsum("...i,...i->...", dq, dq))[..., None]
-    return kin.quat_multiply_unchecked(q, dq)
-
-
-def mean_rate(q_now: np.ndarray, q_before: np.ndarray, dt: float) -> np.ndarray:
-    """(N, 3) body-frame angular velocity that turns ``q_before`` into ``q_now`` in ``dt`` s.
-
-    The rotation vector of ``dq = q_before* (x) q_now`` over dt (MuJoCo's ``mju_subQuat``), the
-    shorter way round: ``v sign(w) 2 atan2(|v|, |w|) / (|v| dt)`` for ``dq = (w, v)``.
-    """
-    dq = kin.quat_conj_multiply_unchecked(q_before, q_now)
-    v, w = dq[:, 1:4], dq[:, 0]
-    sin_half = np.sqrt(np.einsum("ni,ni->n", v, v))
-    # at sin_half = 0 the angle is 0 too: the tiny floor only avoids 0 / 0
-    scale = np.copysign(2.0 / dt, w) * np.arctan2(sin_half, np.abs(w)) / np.maximum(
-        sin_half, 1e-300)
-    return v * scale[:, None]
 
 
 @dataclass
@@ -113,7 +99,7 @@ class SensorState(WorldBatch):
     prev_tip_quat: np.ndarray = per_world(4)  # the tip gyro's previous attitude
     imu_positions: np.ndarray = per_world(2, 3)  # the tip IMU's last two positions (world)
     flight_noise: np.ndarray = per_world("flight_draws")  # this step's flight-tick draws
-    mocap: np.ndarray = per_world("latency_slots", 10)  # [position, velocity, quat] in flight
+    mocap: np.ndarray = per_world("latency_slots", MOCAP_DIM)  # MOCAP samples in flight
 
 
 class SensorModel:
@@ -145,6 +131,10 @@ class SensorModel:
     velocity ``mocap_latency_steps`` flight ticks old, with their noise, and on the body gyro.
     ``NO_SENSOR_NOISE`` gives exact readings (the filter off, no latency).
 
+    ``read`` and ``flight_inputs`` are one kernel call each over every world
+    (``sensing_kernels.read_worlds``, ``flight_worlds``), their results views of one fresh
+    array; ``start`` settles the tip filter with ``imu.settle``.
+
     Args:
         noise: the magnitudes.
         dt: control period (s): the gyro's averaging window and the walks' step.
@@ -159,7 +149,7 @@ class SensorModel:
                  num_worlds: int, flight_ticks: int = 1, gravity: float = 9.81):
         self.noise = noise
         self.dt = float(dt)
-        self._up_force = np.array([0.0, 0.0, gravity])  # the specific force of rest (world)
+        self._gravity = float(gravity)  # m/s^2: the specific force of rest is (0, 0, g) world
         self.scale = noise_scale(noise, dt)
         self.flight_scale = flight_scale(noise)
         latency = int(noise.mocap_latency_steps)
@@ -167,8 +157,13 @@ class SensorModel:
                                        latency_slots=latency + 1)
         self.tip, self.body = imu.ImuState.zeros(num_worlds), imu.ImuState.zeros(num_worlds)
         self.rngs: list[np.random.Generator | None] = [None] * num_worlds
-        self._inv_spool_radius = 1.0 / spool_radius
-        self._steps_per_rad = steps_per_rev / (2 * np.pi)
+        self._flight_ticks = int(flight_ticks)
+        # read_worlds' scalars: dt, gravity, rad per m of take-up, encoder steps per rad, the
+        # quantisation, the filter and its gains
+        self._read_scalars = (self.dt, self._gravity, 1.0 / spool_radius,
+                              steps_per_rev / (2 * np.pi), bool(noise.servo_quantisation),
+                              bool(noise.imu_fusion), float(noise.fusion_kp),
+                              float(noise.fusion_ki))
         self._draw = np.zeros((num_worlds, NOISE_DIM + flight_ticks * FLIGHT_DIM))
 
     def states(self) -> dict[str, WorldBatch]:
@@ -182,92 +177,50 @@ class SensorModel:
         imu.draw_errors(self.body, w, z[imu.TURN_ON_DRAWS:], self.noise)
 
     def start(self, worlds: np.ndarray, s: TrueSignals) -> None:
-        """The robot at rest before the first reading of ``worlds``: the gyro's previous
-        attitude is now, the tip filter has settled, and the motion-capture link is full."""
+        """The robot at rest before the first reading of ``worlds`` (indices or a mask): the
+        gyro's previous attitude is now, the tip filter has settled, and the motion-capture
+        link is full."""
+        worlds = np.atleast_1d(np.arange(len(self._draw))[worlds])
         st = self.state
         st.prev_tip_quat[worlds] = s.tip_quat[worlds]
         st.imu_positions[worlds] = s.imu_position[worlds, None, :]
         # at rest the specific force is gravity's reaction alone (MuJoCo's accelerometer at a
         # reset also sees the keyframe's first, unbalanced instant)
-        rest_force = np.einsum("nji,j->ni", kin.quat_to_mat_unchecked(s.tip_quat),
-                               self._up_force)
-        accel = imu.raw(self.tip.accel_gain, rest_force, self.tip.accel_bias)
-        imu.settle(self.tip, worlds, s.tip_quat, accel)
+        imu.settle(self.tip, worlds, s.tip_quat, self._gravity)
         sample = np.concatenate([s.uav_position, s.uav_velocity, s.body_quat], axis=1)
         st.mocap[worlds] = sample[worlds, None, :]
 
     def read(self, s: TrueSignals) -> Readings:
-        """One control step's readings of every world (draws from each world's generator)."""
+        """One control step's readings of every world (draws from each world's generator):
+        ``sensing_kernels.read_worlds`` into fresh arrays."""
+        draw = self._draw
         for w, rng in enumerate(self.rngs):  # one draw per world, from its own stream
-            rng.standard_normal(out=self._draw[w])
-        z = self._draw[:, :NOISE_DIM] * self.scale
-        st, tip, body, n = self.state, self.tip, self.body, self.noise
-        st.flight_noise[:] = self._draw[:, NOISE_DIM:]
-        spools = s.spool * self._inv_spool_radius
-        if n.servo_quantisation:  # the encoder's steps
-            spools = np.rint(spools * self._steps_per_rad) * (1.0 / self._steps_per_rad)
-        # The MPU9250's digital low-pass filter, modelled as the mean rate over the control
-        # period: an instantaneous sample would alias the arm's ringing between servo steps.
-        tip_rate = mean_rate(s.tip_quat, st.prev_tip_quat, self.dt)
-        tip_force = self._mean_specific_force(s)
-        st.prev_tip_quat = s.tip_quat
-        # the additive readings packed in NOISE_CHANNELS order: one add for all of them
-        packed = np.concatenate([
-            s.uav_position, s.uav_velocity, imu.raw(body.gyro_gain, s.body_gyro, body.gyro_bias),
-            s.tension, imu.raw(tip.gyro_gain, tip_rate, tip.gyro_bias),
-            imu.raw(tip.accel_gain, tip_force, tip.accel_bias)], axis=1)
-        packed += z[:, :ADDITIVE]
-        tensions = packed[:, NOISE["tensions"]]
-        np.maximum(tensions, 0.0, out=tensions)
-        gyro, accel = packed[:, NOISE["imu_gyro"]], packed[:, NOISE["imu_accel"]]
-        if n.imu_fusion:
-            tip_quat = imu.mahony(tip, gyro, accel, self.dt, n.fusion_kp, n.fusion_ki)
-        else:
-            tip_quat = imu.sensor_attitude(s.tip_quat, tip.mount)
-        tip.gyro_bias += z[:, NOISE["gyro_bias_walk"]]
-        tip.accel_bias += z[:, NOISE["accel_bias_walk"]]
-        body.gyro_bias += z[:, NOISE["body_gyro_bias_walk"]]
-        quats = rotate_quat(np.stack([tip_quat, s.body_quat], axis=1),
-                            z[:, ATTITUDES].reshape(-1, 2, 3))
+            rng.standard_normal(out=draw[w])
+        st, tip, body = self.state, self.tip, self.body
+        out = np.empty((len(draw), READING_DIM))
+        read_worlds(draw, self.scale, s.tip_quat, s.body_quat, s.body_gyro, s.uav_position,
+                    s.uav_velocity, s.spool, s.tension, s.imu_position, st.prev_tip_quat,
+                    st.imu_positions, st.flight_noise, tip.gyro_gain, tip.gyro_bias,
+                    tip.accel_gain, tip.accel_bias, tip.mount, tip.attitude, tip.integral,
+                    body.gyro_gain, body.gyro_bias, *self._read_scalars, out)
+        c = READING  # the fields' columns
         return Readings(
-            uav_position=packed[:, NOISE["uav_position"]],
-            uav_velocity=packed[:, NOISE["uav_velocity"]],
-            uav_quat=quats[:, 1],
-            uav_rates=packed[:, NOISE["uav_rates"]],
-            servo_angles=spools,
-            tensions=tensions,
-            imu_quat=quats[:, 0],
-            imu_gyro=gyro,
-            imu_accel=accel,
-        )
-
-    def _mean_specific_force(self, s: TrueSignals) -> np.ndarray:
-        """(N, 3) the tip IMU's specific force over the last two steps, in its frame at the
-        middle of them: the accelerometer's low-pass (one sample per step would alias the
-        arm's ringing, and in phase with the 50 Hz servo and flight updates it would not even
-        average out). Also moves the position history on."""
-        st = self.state
-        p1, p2 = st.imu_positions[:, 1], st.imu_positions[:, 0]
-        accel = (s.imu_position - 2.0 * p1 + p2) * (1.0 / self.dt**2)
-        R = kin.quat_to_mat_unchecked(st.prev_tip_quat)
-        force = np.einsum("nji,nj->ni", R, accel + self._up_force)
-        st.imu_positions[:, 0] = p1
-        st.imu_positions[:, 1] = s.imu_position
-        return force
+            uav_position=out[:, c["uav_position"]], uav_velocity=out[:, c["uav_velocity"]],
+            uav_quat=out[:, c["uav_quat"]], uav_rates=out[:, c["uav_rates"]],
+            servo_angles=out[:, c["servo_angles"]], tensions=out[:, c["tensions"]],
+            imu_quat=out[:, c["imu_quat"]], imu_gyro=out[:, c["imu_gyro"]],
+            imu_accel=out[:, c["imu_accel"]])
 
     def flight_inputs(self, position, velocity, quat, omega, tick: int):
         """What the flight controller reads at flight tick ``tick`` of this control step:
         (position, velocity, attitude, body rates), the pose and velocity from motion capture
-        ``mocap_latency_steps`` ticks old. Inputs are the true (N, 3), (N, 3), (N, 4), (N, 3)."""
-        buffer = self.state.mocap
-        if buffer.shape[1] > 1:  # a sample in, the oldest out
-            buffer[:, :-1] = buffer[:, 1:].copy()
-        newest, old = buffer[:, -1], buffer[:, 0]
-        newest[:, MOCAP["position"]], newest[:, MOCAP["velocity"]] = position, velocity
-        newest[:, MOCAP["quat"]] = quat
-        z = self.state.flight_noise[:, tick * FLIGHT_DIM:(tick + 1) * FLIGHT_DIM]
-        z = z * self.flight_scale
-        rates = imu.raw(self.body.gyro_gain, omega, self.body.gyro_bias) + z[:, FLIGHT["rates"]]
-        return (old[:, MOCAP["position"]] + z[:, FLIGHT["position"]],
-                old[:, MOCAP["velocity"]] + z[:, FLIGHT["velocity"]],
-                rotate_quat(old[:, MOCAP["quat"]], z[:, FLIGHT["attitude"]]), rates)
+        ``mocap_latency_steps`` ticks old. Inputs are the true (N, 3), (N, 3), (N, 4), (N, 3);
+        the outputs are views of one fresh array (``sensing_kernels.flight_worlds``)."""
+        if not 0 <= tick < self._flight_ticks:  # the kernel does not check its indices
+            raise IndexError(f"flight tick {tick} of {self._flight_ticks}")
+        body = self.body
+        out = np.empty((len(position), FLIGHT_OUT_DIM))
+        flight_worlds(position, velocity, quat, omega, tick, self.state.mocap,
+                      self.state.flight_noise, self.flight_scale, body.gyro_gain,
+                      body.gyro_bias, out)
+        return out[:, _F_POS], out[:, _F_VEL], out[:, _F_QUAT], out[:, _F_RATES]

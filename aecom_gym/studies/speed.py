@@ -4,6 +4,7 @@
     python -m aecom_gym.studies.speed                              # full tables (a few minutes)
     python -m aecom_gym.studies.speed --quick                      # every row, short measurements
     python -m aecom_gym.studies.speed --write docs/performance.md  # also write them into that page
+    python -m aecom_gym.studies.speed --against 26aa9ca            # side by side with a commit
 
 Every figure is measured in this one run, and ratios compare measurements taken side by side
 (interleaved blocks, median of repeats), because the machine is shared and noisy. Nothing here
@@ -456,7 +457,19 @@ def main(argv=None) -> None:
     p.add_argument("--write", type=Path, metavar="PAGE",
                    help="also write the tables into PAGE, between its bench:begin/end markers "
                         "(e.g. docs/performance.md)")
+    p.add_argument("--against", metavar="REV",
+                   help="instead: this checkout side by side with git revision REV "
+                        "(aecom_gym.studies.speed_against)")
+    p.add_argument("--rounds", type=int, default=5, help="with --against: alternating rounds")
+    p.add_argument("--steps", type=int, default=300, help="with --against: steps per ID")
     args = p.parse_args(argv)
+    if args.against is not None:
+        from aecom_gym.studies import speed_against
+
+        if args.rounds < 1 or args.steps < 1:
+            p.error("--rounds and --steps must be positive integers")
+        speed_against.main(args.against, args.rounds, args.steps)
+        return
     if args.write is not None:  # fail before minutes of measuring, not after
         try:
             block_span(args.write.read_text(), str(args.write))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
+from aecom_gym.kernels import kernel
 from aecom_gym.tasks.rewards import tracking_reward
 from aecom_gym.tasks.state import per_world
 from aecom_gym.tasks.targets import BendState, BendTargetTask
@@ -15,6 +17,22 @@ from aecom_gym.tasks.targets import BendState, BendTargetTask
 #: the tracking kernel's coarse and fine scales (rad): a gradient from a 30 deg error, and
 #: precision within 6 deg
 TRACKING_SCALES = (0.5, 0.1)
+
+
+@kernel
+def axis_angle(tip_rotation, base_rotation, target_axis):
+    """(N,) rad: the angle between each tip's z axis (``tip_rotation`` (N, 3, 3), world) and
+    its target axis (N, 3) given in the arm base frame (``base_rotation`` (N, 3, 3))."""
+    out = np.empty(tip_rotation.shape[0])
+    for n in range(tip_rotation.shape[0]):
+        cos = 0.0
+        for i in range(3):
+            target_world = 0.0
+            for j in range(3):
+                target_world += base_rotation[n, i, j] * target_axis[n, j]
+            cos += tip_rotation[n, i, 2] * target_world
+        out[n] = math.acos(min(max(cos, -1.0), 1.0))
+    return out
 
 
 @dataclass
@@ -43,9 +61,7 @@ class HoverBendTask(BendTargetTask):
 
     def _orientation_error(self, view) -> np.ndarray:
         """(N,) angle (rad) between the true tip axis and the target's, in the arm base frame."""
-        tip_axis = view.tip_rotation[:, :, 2]
-        cos = np.einsum("ni,nij,nj->n", tip_axis, view.arm_base_rotation, self.state.target_axis)
-        return np.arccos(np.clip(cos, -1.0, 1.0))
+        return axis_angle(view.tip_rotation, view.arm_base_rotation, self.state.target_axis)
 
     def reward(self, view) -> dict[str, np.ndarray]:
         self.state.error = self._orientation_error(view)

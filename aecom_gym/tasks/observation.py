@@ -28,8 +28,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import literal_unroll
 
 from aecom_gym import kinematics as kin
+from aecom_gym.kernels import kernel
+from aecom_gym.tasks.estimate import arm_estimates
 
 #: (name, size, bound): the observation space is [-bound, bound] per entry, and readings beyond
 #: it (sensor saturation) are clipped to it
@@ -89,6 +92,20 @@ class ArmEstimate:
     tip_world_tendon_pcc: np.ndarray  # (N, 3) m, world
 
 
+@kernel
+def pack_clipped(parts, high, out):
+    """``out`` (N, size) float32: the (N, k) ``parts`` side by side, each value rounded to
+    float32 and then clipped to [-high, high] (the observation space: sensor saturation)."""
+    for n in range(out.shape[0]):
+        col = 0
+        for part in literal_unroll(parts):
+            for i in range(part.shape[1]):
+                v = np.float32(part[n, i])
+                h = high[col]
+                out[n, col] = h if v > h else (-h if v < -h else v)
+                col += 1
+
+
 def layout_of(fields: tuple[tuple, ...]) -> dict[str, slice]:
     """Field name -> slice of the flat vector, in order, tiling it without gaps; ``fields`` are
     ``(name, size, ...)`` tuples."""
@@ -123,29 +140,19 @@ class ObservationBuilder:
         self._mount = kin.ArmMount.from_transform(geometry.T_U_Sb)
 
     def estimate(self, r: Readings) -> ArmEstimate:
-        """Tendon-PCC and IMU-PCC estimates from the readings (``kinematics.estimators``).
-
-        Both estimators' configurations are stacked so the PCC forward map and the world chain
-        run once for all worlds and both estimators.
-        """
-        g = self.geometry
-        base = kin.arm_base(r.uav_quat, r.uav_position, self._mount)
-        a_imu, b_imu, tip_quat = kin.imu_pcc_unchecked(base.q_W_Sb, r.imu_quat)
-        # spool take-up shortens the tendon inside the arm: dL = -r_spool * angle
-        a_ten, b_ten = kin.pcc_from_tendons_unchecked(-g.spool_radius * r.servo_angles,
-                                                      g.routing_radius)
-        n = len(a_imu)  # rows: [IMU-PCC, tendon-PCC]
-        est = kin.pcc_tip_unchecked(np.concatenate([a_imu, a_ten]).reshape(2, n),
-                                    np.concatenate([b_imu, b_ten]).reshape(2, n),
-                                    g.arm_length, base)
-        return ArmEstimate(
-            pcc_tendon=est.features[1],
-            pcc_imu=est.features[0],
-            tip_quat=tip_quat,
-            tip_base_imu_pcc=est.tip_base[0],
-            tip_world_imu_pcc=est.tip_world[0],
-            tip_world_tendon_pcc=est.tip_world[1],
-        )
+        """Tendon-PCC and IMU-PCC estimates from the readings (one kernel for all worlds:
+        ``aecom_gym.tasks.estimate``)."""
+        g, n = self.geometry, len(r.uav_quat)
+        est = ArmEstimate(pcc_tendon=np.empty((n, 2)), pcc_imu=np.empty((n, 2)),
+                          tip_quat=np.empty((n, 4)), tip_base_imu_pcc=np.empty((n, 3)),
+                          tip_world_imu_pcc=np.empty((n, 3)),
+                          tip_world_tendon_pcc=np.empty((n, 3)))
+        arm_estimates(r.uav_quat, r.uav_position, r.imu_quat, r.servo_angles,
+                      self._mount.q_U_Sb, self._mount.p_Sb_U, g.spool_radius,
+                      g.routing_radius, g.arm_length, est.pcc_tendon, est.pcc_imu,
+                      est.tip_quat, est.tip_base_imu_pcc, est.tip_world_imu_pcc,
+                      est.tip_world_tendon_pcc)
+        return est
 
     def build(self, r: Readings, est: ArmEstimate, setpoint: np.ndarray, task: np.ndarray,
               previous_action: np.ndarray) -> np.ndarray:
@@ -173,6 +180,6 @@ class ObservationBuilder:
             task,
             previous_action,
         )
-        obs = np.concatenate(parts, axis=1).astype(np.float32)
-        np.minimum(obs, self.high, out=obs)  # (np.clip's Python wrapper costs more)
-        return np.maximum(obs, -self.high, out=obs)
+        obs = np.empty((len(setpoint), self.size), dtype=np.float32)
+        pack_clipped(parts, self.high, obs)
+        return obs

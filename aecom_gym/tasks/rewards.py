@@ -6,16 +6,49 @@ shared ones, each reported in ``info["reward_<name>"]``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from aecom_gym.kernels import kernel
 
-def tracking_reward(error: np.ndarray, coarse: float, fine: float) -> np.ndarray:
-    """``0.5 exp(-(e / coarse)^2) + 0.5 exp(-(e / fine)^2)``, in [0, 1]: a coarse kernel for a
-    gradient from afar and a fine one for precision near the target."""
-    e2 = error * error
-    return 0.5 * (np.exp(e2 * (-1.0 / coarse**2)) + np.exp(e2 * (-1.0 / fine**2)))
+#: no UAV: the hover term at zero error
+_BENCH_MOUNT = np.zeros((0, 3))
+
+
+@kernel
+def tracking_reward(error, coarse, fine):
+    """``0.5 exp(-(e / coarse)^2) + 0.5 exp(-(e / fine)^2)``, in [0, 1], of errors (N,): a
+    coarse kernel for a gradient from afar and a fine one for precision near the target."""
+    out = np.empty(error.shape[0])
+    k_coarse, k_fine = -1.0 / coarse**2, -1.0 / fine**2
+    for n in range(error.shape[0]):
+        e2 = error[n] * error[n]
+        out[n] = 0.5 * (math.exp(e2 * k_coarse) + math.exp(e2 * k_fine))
+    return out
+
+
+@kernel
+def _shared_terms(was_slack, change, position_error, slack_weight, rate_weight, hover_weight,
+                  hover_tolerance, out):
+    """``out`` (3, N): the slack, action-rate and hover terms (``SharedTerms``); an empty
+    (0, 3) ``position_error`` means a bench mount (zero UAV error)."""
+    k_hover = -((1.0 / hover_tolerance) ** 2)
+    for n in range(was_slack.shape[0]):
+        slack = 0
+        for i in range(was_slack.shape[1]):
+            slack += was_slack[n, i]
+        rate = 0.0
+        for i in range(change.shape[1]):
+            rate += change[n, i] * change[n, i]
+        err2 = 0.0
+        if position_error.shape[0]:
+            for i in range(3):
+                err2 += position_error[n, i] * position_error[n, i]
+        out[0, n] = (-slack_weight / 4) * slack
+        out[1, n] = (-rate_weight / change.shape[1]) * rate
+        out[2, n] = hover_weight * math.exp(err2 * k_hover)
 
 
 @dataclass(frozen=True)
@@ -58,16 +91,9 @@ class SharedTerms:
             position_error: (N, 3) m, UAV position minus its set point; None on a bench mount
                 (the hover term is then the full weight's kernel at 0 error).
         """
-        if position_error is None:
-            err2 = np.zeros(len(was_slack))
-        else:
-            err2 = (position_error * position_error).sum(axis=1)
-        change = action_change
-        return {
-            "slack": (-self.slack_cost_weight / 4) * was_slack.sum(axis=1),
-            "action_rate": (-self.action_rate_cost_weight / change.shape[1])
-            * (change * change).sum(axis=1),
-            # (1 / tol)^2 rather than 1 / tol^2: exact for the default tolerance of 0.1 m
-            "hover": self.hover_reward_weight * np.exp(err2 * -((1.0 / self.hover_tolerance)
-                                                                ** 2)),
-        }
+        out = np.empty((3, len(was_slack)))
+        _shared_terms(was_slack, action_change,
+                      _BENCH_MOUNT if position_error is None else position_error,
+                      self.slack_cost_weight, self.action_rate_cost_weight,
+                      self.hover_reward_weight, self.hover_tolerance, out)
+        return {"slack": out[0], "action_rate": out[1], "hover": out[2]}

@@ -1,0 +1,203 @@
+"""Side by side with another commit: steps/s of every env ID and of the 8-world vector env,
+``env.step`` over the naive physics it runs, and the first use in a new process.
+
+    python -m aecom_gym.bench --against 26aa9ca             # 5 alternating rounds
+    python -m aecom_gym.bench --against 26aa9ca --rounds 7 --steps 300
+
+The other commit is checked out into a temporary git worktree (so this must run from a git
+checkout) and imported from there, with the same Python and packages as this checkout. Each
+round measures both commits, each in a fresh process, in alternating order; every figure is
+the median over the rounds and each ratio compares medians of the same run. Figures are CPU
+time (``time.process_time``) with one thread (``OMP_NUM_THREADS=1``, ``mujoco.batch`` with
+1 thread), under random actions after a 20-step warm-up, so a busy machine slows them less
+than wall time; the first-use figures are wall time, as a user waits for them.
+
+- **steps/s**: ``env.step`` calls per CPU second, episodes reset as they end (in the time).
+- **vector env, per world-step**: ``gym.make_vec(id, 8, vectorization_mode="vector_entry_point")``
+  world-steps per CPU second.
+- **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` alone on the
+  states the env visited, with the friction bounds those steps used: what the env adds to
+  MuJoCo.
+- **first use**: a new process's ``import aecom_gym``, ``gym.make``, ``reset`` and one
+  ``step``, with an empty numba cache (cold: compiles every kernel) and again with the cache
+  it wrote (warm: what every later process pays).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: run in a fresh process with the measured tree first on sys.path; prints one JSON line
+_MEASURE = r"""
+import json, sys, time
+import gymnasium as gym, mujoco, numpy as np
+import aecom_gym
+
+steps = int(sys.argv[1])
+
+def act(env, rng):
+    return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+
+def single(env_id):
+    env = gym.make(env_id)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(act(env, rng))
+    t, n = time.process_time(), 0
+    while n < steps:
+        _, _, term, trunc, _ = env.step(act(env, rng))
+        n += 1
+        if term or trunc:
+            env.reset()
+    step_s = (time.process_time() - t) / n
+    # the naive physics: the same model on the states this env visits, friction bounds as set
+    m, d = u.model, u.data
+    substeps = int(round(u.dt / m.opt.timestep))
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = []
+    for _ in range(60):
+        env.step(act(env, rng))
+        s = np.empty(mujoco.mj_stateSize(m, kind))
+        mujoco.mj_getState(m, d, s, kind)
+        states.append((s, m.tendon_frictionloss.copy()))
+    scratch = mujoco.MjData(m)
+    physics = 0.0
+    for s, loss in states:
+        mujoco.mj_setState(m, scratch, s, kind)
+        m.tendon_frictionloss[:] = loss
+        t = time.process_time()
+        mujoco.mj_step(m, scratch, nstep=substeps)
+        physics += time.process_time() - t
+    env.close()
+    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / (physics / len(states))}
+
+def vector(env_id, n_envs=8, vsteps=None):
+    vsteps = vsteps or max(steps // 3, 30)
+    envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point")
+    rng = np.random.default_rng(0)
+    envs.reset(seed=0)
+    shape = envs.action_space.shape
+    for _ in range(10):
+        envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
+    t = time.process_time()
+    for _ in range(vsteps):
+        envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
+    dt = time.process_time() - t
+    envs.close()
+    return n_envs * vsteps / dt
+
+out = {"ids": {i: single(i) for i in aecom_gym.ENV_IDS},
+       "vector": vector("AeCoM/hover-bend-v0")}
+print(json.dumps(out))
+"""
+
+_FIRST_USE = r"""
+import gymnasium as gym, numpy as np
+import aecom_gym
+env = gym.make("AeCoM/hover-bend-v0")
+env.reset(seed=0)
+env.step(np.zeros(env.action_space.shape, np.float32))
+"""
+
+
+def _env(tree: Path, **extra: str) -> dict:
+    # OMP_NUM_THREADS=1 also gives mujoco.batch one thread (aecom_gym.envs.threads)
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1", **extra}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    return env
+
+
+def _run(code: str, tree: Path, args: list[str], **extra: str) -> str:
+    done = subprocess.run([sys.executable, "-c", code, *args], env=_env(tree, **extra),
+                          cwd=tempfile.gettempdir(), capture_output=True, text=True)
+    if done.returncode:
+        raise RuntimeError(f"measuring {tree} failed:\n{done.stderr[-3000:]}")
+    return done.stdout
+
+
+def first_use(tree: Path) -> tuple[float, float]:
+    """(cold, warm) s of wall time: a new process's import, make, reset and step, with an
+    empty numba cache and then with the cache the first wrote."""
+    import time
+
+    with tempfile.TemporaryDirectory() as cache:
+        times = []
+        for _ in range(2):
+            t = time.perf_counter()
+            _run(_FIRST_USE, tree, [], NUMBA_CACHE_DIR=cache)
+            times.append(time.perf_counter() - t)
+    return times[0], times[1]
+
+
+def checkout(rev: str, into: Path) -> Path:
+    """A detached worktree of ``rev`` at ``into`` (git must know ``rev``)."""
+    done = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f",
+                           str(into), rev], capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"--against {rev}: cannot check it out next to {ROOT} (a git "
+                         f"checkout is needed): {done.stderr.strip()}")
+    return into
+
+
+def compare(rev: str, rounds: int, steps: int) -> dict:
+    """Median figures of this checkout and of ``rev`` over ``rounds`` alternating rounds."""
+    with tempfile.TemporaryDirectory() as tmp:
+        other = checkout(rev, Path(tmp) / "tree")
+        try:
+            trees = {"this": ROOT, rev: other}
+            runs: dict[str, list[dict]] = {k: [] for k in trees}
+            for r in range(rounds):
+                for name in (list(trees) if r % 2 == 0 else list(trees)[::-1]):
+                    runs[name].append(json.loads(_run(_MEASURE, trees[name], [str(steps)])))
+                    print(f"round {r + 1}/{rounds}: {name} measured", file=sys.stderr)
+            starts = {name: first_use(tree) for name, tree in trees.items()}
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                            str(other)], capture_output=True)
+    return {"rev": rev, "rounds": rounds, "steps": steps, "runs": runs, "first_use": starts}
+
+
+def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
+    values = []
+    for row in rows:
+        for k in keys:
+            row = row[k]
+        values.append(row)
+    return statistics.median(values), min(values), max(values)
+
+
+def format_table(m: dict) -> str:
+    rev, runs = m["rev"], m["runs"]
+    lines = [f"Side by side with `{rev}`: median of {m['rounds']} alternating rounds "
+             f"({m['steps']} steps per ID), CPU time, one thread.", "",
+             f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
+    for env_id in runs["this"][0]["ids"]:
+        ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
+        lines.append(f"| {env_id}, steps/s | {ours[0]:,.0f} ({ours[1]:,.0f}-{ours[2]:,.0f}) | "
+                     f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | "
+                     f"{ours[0] / theirs[0]:.2f}x |")
+    ours, theirs = (_median(runs[k], "vector") for k in ("this", rev))
+    lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
+                 f"{ours[0] / theirs[0]:.2f}x |")
+    for env_id in runs["this"][0]["ids"]:
+        ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
+        lines.append(f"| {env_id}, env.step / naive physics | {ours[0]:.2f} | "
+                     f"{theirs[0]:.2f} | |")
+    for i, kind in enumerate(("cold cache", "warm cache")):
+        lines.append(f"| first make + reset + step in a new process, {kind} (s, wall) | "
+                     f"{m['first_use']['this'][i]:.2f} | {m['first_use'][rev][i]:.2f} | |")
+    return "\n".join(lines)
+
+
+def main(rev: str, rounds: int, steps: int) -> None:
+    print(format_table(compare(rev, rounds, steps)))
