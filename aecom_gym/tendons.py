@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from aecom_gym.kernels import kernel
+
 
 def rope_tension(length: np.ndarray, rest_length: np.ndarray | float,
                  stiffness: np.ndarray | float) -> np.ndarray:
@@ -25,16 +27,35 @@ def rope_tension(length: np.ndarray, rest_length: np.ndarray | float,
     return stiffness * np.maximum(length - rest_length, 0.0)
 
 
-def slew_toward(current: np.ndarray, target: np.ndarray, max_step: float) -> np.ndarray:
-    """``current`` moved toward ``target`` by at most ``max_step`` per element (a servo's
-    speed limit over one tick); returns a new array."""
-    move = np.minimum(target - current, max_step)
-    return current + np.maximum(move, -max_step, out=move)
+@kernel
+def slew(current: float, target: float, max_step: float) -> float:
+    """``current`` moved toward ``target`` by at most ``max_step`` (a servo's speed limit over
+    one tick): the one slew law, of every servo model."""
+    return current + max(min(target - current, max_step), -max_step)
 
 
+@kernel
+def _slew_flat(current, target, max_step, out):
+    for i in range(current.shape[0]):
+        out[i] = slew(current[i], target[i], max_step[i])
+
+
+def slew_toward(current: np.ndarray, target: np.ndarray, max_step) -> np.ndarray:
+    """``slew`` elementwise over arrays of one shape (``max_step`` broadcast to it); returns a
+    new array."""
+    current = np.asarray(current, dtype=float)
+    out = np.empty(current.shape)
+    _slew_flat(current.ravel(), np.broadcast_to(np.asarray(target, float), current.shape).ravel(),
+               np.broadcast_to(np.asarray(max_step, float), current.shape).ravel(),
+               out.reshape(-1))
+    return out
+
+
+@kernel
 def count_slack(tension: np.ndarray, was_slack: np.ndarray, slack_time: np.ndarray,
                 slack_events: np.ndarray, threshold: float, dt: float) -> np.ndarray:
-    """Advance the slack statistics by one control step of ``dt`` s, in place.
+    """Advance the slack statistics of (N, 4) tendons by one control step of ``dt`` s, in
+    place.
 
     A tendon is slack while its tension is below ``threshold`` (N). ``slack_time`` (s) adds
     ``dt`` per slack tendon and ``slack_events`` counts taut-to-slack transitions against
@@ -43,7 +64,13 @@ def count_slack(tension: np.ndarray, was_slack: np.ndarray, slack_time: np.ndarr
     Returns:
         The new slack flags (the next call's ``was_slack``).
     """
-    slack = tension < threshold
-    slack_time += slack * dt
-    slack_events += slack & ~was_slack
+    slack = np.empty(tension.shape, dtype=np.bool_)
+    for n in range(tension.shape[0]):
+        for i in range(tension.shape[1]):
+            s = tension[n, i] < threshold
+            slack[n, i] = s
+            if s:
+                slack_time[n, i] += dt
+                if not was_slack[n, i]:
+                    slack_events[n, i] += 1
     return slack

@@ -38,6 +38,14 @@ class InputBuffer:
                             for (_, w), c in zip(self.fields, self.columns.values(),
                                                  strict=True))
 
+    def __getstate__(self):
+        # the views alias the buffer, which a pickle (or deepcopy) would not keep: rebuild them
+        return {"fields": self.fields, "rows": self.buf.shape[0]}
+
+    def __setstate__(self, state):
+        self.__init__(state["fields"])
+        self._resize(state["rows"])
+
     def fill(self, n: int, values: Sequence) -> np.ndarray:
         """The (n, width) buffer holding ``values`` (one per field, in field order).
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from aecom_gym.kernels import kernel
+
 CLEARANCE = 0.02  # m, on top of the bound
 
 
@@ -45,8 +47,18 @@ class FloorGate:
     tick: float  # s, physics time per gated step
 
     def clear(self, z: np.ndarray, vz: np.ndarray) -> np.ndarray:
-        fall = np.maximum(-vz, 0.0) * self.tick + 0.5 * self.max_accel * self.tick**2
-        return z - fall > self.floor_z + self.reach + CLEARANCE
+        out = np.empty(len(z), dtype=bool)
+        _clear(z, vz, self.tick, 0.5 * self.max_accel * self.tick**2,
+               self.floor_z + self.reach + CLEARANCE, out)
+        return out
+
+
+@kernel
+def _clear(z, vz, tick, accel_drop, lowest, out):
+    """``out`` (N,): the UAV origin at height ``z`` falling at ``-vz`` stays above ``lowest``
+    for ``tick`` s even at the bounding acceleration (``accel_drop`` m of fall from it)."""
+    for n in range(z.shape[0]):
+        out[n] = z[n] - (max(-vz[n], 0.0) * tick + accel_drop) > lowest
 
 
 def floor_gate(model: mujoco.MjModel, uav_body: int, tick: float, *, uav_mass: float,

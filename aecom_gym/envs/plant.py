@@ -38,6 +38,7 @@ from aecom_gym.envs.drag import WindField
 from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
 from aecom_gym.envs.randomize import Randomizer
 from aecom_gym.envs.sensing import SensorModel, TrueSignals
+from aecom_gym.envs.servos import servo_tick
 from aecom_gym.envs.state import WorldState
 from aecom_gym.envs.threads import default_threads
 from aecom_gym.envs.view import SceneIds
@@ -47,7 +48,7 @@ from aecom_gym.model_params import apply_model_params, load_model_params, shift_
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import integer, mass_or_range, number
 from aecom_gym.tasks.observation import layout_of
-from aecom_gym.tendons import rope_tension, slew_toward
+from aecom_gym.tendons import rope_tension
 from aecom_gym.wind import Wind, wind_config
 
 #: the sensors the sensor model reads, by name (gathered with one index per step)
@@ -170,7 +171,10 @@ class SimPlant:
         self._rngs = self.sensors.rngs  # per world: the plant's generator (noise included)
         self._wind_rngs: list[np.random.Generator | None] = [None] * n  # and the wind's
         self._max_delay = int(self.randomization.servo_delay_steps[1])
-        self._worlds = np.arange(n)
+        self._no_delay = np.zeros(n, dtype=np.int64)
+        # m per flight tick at the servos' speed limit (the model's)
+        self._servo_step = np.full((n, 4), p.servo_max_speed * p.spool_radius
+                                   * self.substeps * self.timestep)
         self._tick = 0
         self.state = WorldState.zeros(n, delay_slots=self._max_delay + 1)
 
@@ -268,13 +272,14 @@ class SimPlant:
             st.servo_goal[:] = np.where(passive, self.physics.qpos[:, ids.spool_qpos],
                                         st.servo_goal)
         tick = self.substeps * self.timestep
-        # each world's servo command from its own bus delay ago
-        target = (st.servo_queue[self._worlds, self._max_delay - st.servo_delay]
-                  if servo_goals is None else servo_goals)
-        speed = p.servo_max_speed * p.spool_radius if servo_speed is None else servo_speed
-        st.servo_goal[:] = slew_toward(st.servo_goal, target, speed * tick)
         ctrl = self.physics.ctrl
-        ctrl[:, ids.servo_actuators] = st.servo_goal
+        max_step = self._servo_step if servo_speed is None else servo_speed * tick
+        if servo_goals is None:  # each world's command from its own bus delay ago
+            servo_tick(st.servo_goal, st.servo_queue, self._max_delay, st.servo_delay,
+                       max_step, ctrl, ids.servo_actuators)
+        else:
+            servo_tick(st.servo_goal, servo_goals[:, None], 0, self._no_delay, max_step, ctrl,
+                       ids.servo_actuators)
         ctrl[:, ids.rotor_actuators] = self._rotor_command(setpoint, reference_velocity,
                                                            thrusts, body_rates, tick)
         self._tick += 1
