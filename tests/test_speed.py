@@ -157,3 +157,49 @@ def test_bench_actions_keep_every_mode_flying(env_id, mode):
         _, _, terminated, _, _ = env.step(action)
         assert not terminated
     assert np.linalg.norm(env.data.qpos[0:3] - start) < 0.15
+
+
+def test_cost_split_parts_add_up_to_the_step(quick):
+    m, tables = quick
+    from aecom_gym.studies.speed_split import PARTS
+
+    assert set(m["split"]) == set(aecom_gym.ENV_IDS)
+    for env_id, parts in m["split"].items():
+        assert _positive(parts["total"]) and _positive(parts["physics"]), env_id
+        assert _positive(parts["friction bounds"]) and parts["friction rows"] >= 0, env_id
+        for k in ("sensing", "flight control", "task", "plant checks"):
+            assert _positive(parts[k]), (env_id, k)
+        assert math.isclose(sum(parts[k] for k in PARTS), parts["total"], rel_tol=1e-9)
+        row = _table_row(tables, env_id.split("/", 1)[1])
+        assert row[-1] == f"{parts['total']:.0f}"
+
+
+def test_first_use_cold_compiles_and_warm_loads(quick):
+    m, tables = quick
+    cold, warm = m["first_use"]
+    assert _positive(warm) and cold > warm  # the cold run compiles every kernel
+    assert f"{cold:.1f} s / {warm:.2f} s" in tables
+
+
+def test_against_measures_a_tree_and_tabulates_medians():
+    import json
+
+    from aecom_gym.studies import speed_against
+
+    run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT, ["10"]))
+    assert set(run["ids"]) == set(aecom_gym.ENV_IDS) and _positive(run["vector"])
+    for row in run["ids"].values():
+        assert _positive(row["steps_per_s"]) and row["over_physics"] > 1.0
+    fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
+                                                                   "abc": (0.5, 0.5)},
+            "runs": {"this": [run, run, run], "abc": [run, run, run]}}
+    table = speed_against.format_table(fake)
+    hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
+    assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table and "| 1.00x |" in table
+
+
+def test_against_an_unknown_revision_says_so():
+    from aecom_gym.studies import speed_against
+
+    with pytest.raises(SystemExit, match="--against no-such-rev"):
+        speed_against.checkout("no-such-rev", Path("/tmp") / "aecom-no-such-rev")

@@ -267,7 +267,7 @@ class SimPlant:
             passive: (N, 4) bool, servos with torque off: their controller is off, so the
                 goal they slew from follows the spool.
         """
-        st, ids, p = self.state, self.robot.ids, self.robot.params
+        st, ids = self.state, self.robot.ids
         if passive is not None:
             st.servo_goal[:] = np.where(passive, self.physics.qpos[:, ids.spool_qpos],
                                         st.servo_goal)

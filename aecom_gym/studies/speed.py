@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 import aecom_gym
+from aecom_gym.studies import speed_against, speed_split
 from aecom_gym.tasks.actions import ACTION_MODES
 
 BLOCK_BEGIN, BLOCK_END = "<!-- bench:begin -->", "<!-- bench:end -->"
@@ -349,7 +350,8 @@ def measure(quick: bool) -> dict:
     """Every figure of the tables, measured in this one run (``quick``: short blocks).
 
     Returns a dict: ``raw_s`` (s per mj_step), ``env`` (``env_vs_physics`` rows), ``make``
-    (``construction_and_reset``), ``vector`` (world count -> (env steps/s, physics-only
+    (``construction_and_reset``), ``first_use`` ((cold, warm) s), ``split`` (env ID ->
+    ``speed_split.cost_split``), ``vector`` (world count -> (env steps/s, physics-only
     steps/s)), ``gap_us`` and ``scaling`` (``batch_scaling``), ``ppo`` (env count -> (AeCoM
     row, Hopper row) of ``ppo_throughput``), and ``quick``, ``date``, ``machine``.
     """
@@ -358,6 +360,9 @@ def measure(quick: bool) -> dict:
     out["raw_s"] = raw_mj_step(steps * 10, repeats)
     out["env"] = env_vs_physics(env_rows(), steps, repeats)
     out["make"] = construction_and_reset(3 if quick else 10)
+    out["first_use"] = speed_against.first_use(speed_against.ROOT)
+    out["split"] = {env_id: speed_split.cost_split(env_id, 2 * steps)
+                    for env_id in aecom_gym.ENV_IDS}
     out["vector"] = vector_rates((1, 2, 8), max(steps // 8, 12), 2 * repeats)
     hover = next(r for r in out["env"] if (r["env"], r["mode"]) == ("AeCoM/hover-bend-v0", "arm"))
     out["one_world_physics_us"] = hover["physics_us"]
@@ -382,8 +387,11 @@ def _env_tables(m: dict) -> list[str]:
     c = m["make"]
     lines += ["", "| construction and reset | value |", "|---|---|",
               f"| gym.make (model compiled once per process) | {c['make_ms']:.1f} ms |",
-              f"| reset | {c['reset_ms']:.2f} ms |", ""]
-    return lines
+              f"| reset | {c['reset_ms']:.2f} ms |",
+              "| a new process's import, make, reset and step: numba cache cold / warm (wall) | "
+              f"{m['first_use'][0]:.1f} s / {m['first_use'][1]:.2f} s |", ""]
+    lines += ["Where one step goes (us per step, `aecom_gym.studies.speed_split`):", ""]
+    return lines + speed_split.split_table(m["split"])
 
 
 def _vector_tables(m: dict) -> list[str]:

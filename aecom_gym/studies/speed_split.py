@@ -1,0 +1,152 @@
+"""Where one ``env.step`` goes: physics, friction, sensing, flight control, task and the rest.
+
+Part of ``python -m aecom_gym.studies.speed``. The env's own methods are wrapped with counters
+(``time.perf_counter``: a CPU-time clock costs a system call per reading, more than some of
+the calls it would time) that charge each call's time, less that of the wrapped calls inside
+it, to a part:
+
+==================  ========================================================================
+part                what it times
+==================  ========================================================================
+physics             the substeps in MuJoCo (``mj_step``), friction rows included
+friction rows       of physics: the same substeps replayed on the visited states with the
+                    friction bounds zeroed, subtracted from them (what the rows cost MuJoCo)
+friction bounds     the capstan bounds written into the models before each tick's substeps
+sensing             the true signals, the sensor model's readings and the flight-tick inputs
+flight control      the flight controller's tick (or the rate loop's)
+task                the episode core: set points, commands, slack, estimates, observation,
+                    reward, info and termination
+plant checks        tensions, divergence and crash checks
+rest                ``env.step``'s remainder: the Gymnasium wrappers, the one-world API, the
+                    control-tick loop, wind and contact gating
+==================  ========================================================================
+
+The wrappers add ~0.2 us per wrapped call, charged to the part of their caller ("rest" for
+the outermost); the totals are per step.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+PARTS = ("physics", "friction rows", "friction bounds", "sensing", "flight control", "task",
+         "plant checks", "rest")
+
+
+class _Exclusive:
+    """Time of wrapped calls, each charged to its part less its wrapped callees."""
+
+    def __init__(self):
+        self.parts: Counter = Counter()
+        self._stack: list[float] = []  # the callees' time of each open call
+
+    def wrap(self, obj, name: str, part: str) -> None:
+        inner = getattr(obj, name)
+
+        def timed(*args, **kwargs):
+            self._stack.append(0.0)
+            t = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent = time.perf_counter() - t
+                callees = self._stack.pop()
+                self.parts[part] += spent - callees
+                if self._stack:
+                    self._stack[-1] += spent
+
+        setattr(obj, name, timed)
+
+
+def _instrument(env) -> _Exclusive:
+    u = env.unwrapped
+    plant, episode, ex = u.plant, u.episode, _Exclusive()
+    physics = plant.physics
+    if hasattr(physics, "capstan"):  # the friction bounds run inside the physics' step
+        ex.wrap(physics, "step", "friction bounds")
+        ex.wrap(physics.inner, "step", "physics")
+    else:
+        ex.wrap(physics, "step", "physics")
+    for name in ("true_signals",):
+        ex.wrap(plant, name, "sensing")
+    for name in ("read", "flight_inputs"):
+        ex.wrap(plant.sensors, name, "sensing")
+    ex.wrap(plant, "_rotor_command", "flight control")
+    for name in ("tensions", "diverged", "crashed"):
+        ex.wrap(plant, name, "plant checks")
+    for name in ("begin_step", "end_step", "observation", "reward_terms", "info",
+                 "spool_goals", "gripper_opening"):
+        ex.wrap(episode, name, "task")
+    ex.wrap(u.observer, "estimate", "task")
+    ex.wrap(u.task, "terminated", "task")
+    return ex
+
+
+def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, float]:
+    """(s per step of the substeps with the friction bounds the env set, s per step with them
+    zeroed), on states the env visits (one world)."""
+    u = env.unwrapped
+    m, d = u.model, u.data
+    substeps = int(round(u.dt / m.opt.timestep))
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = []
+    for _ in range(steps):
+        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        s = np.empty(mujoco.mj_stateSize(m, kind))
+        mujoco.mj_getState(m, d, s, kind)
+        states.append((s, m.tendon_frictionloss.copy()))
+    scratch, times = mujoco.MjData(m), [0.0, 0.0]
+    saved = m.tendon_frictionloss.copy()
+    for s, loss in states:
+        for i, bounds in enumerate((loss, np.zeros_like(loss))):
+            mujoco.mj_setState(m, scratch, s, kind)
+            m.tendon_frictionloss[:] = bounds
+            t = time.perf_counter()
+            mujoco.mj_step(m, scratch, nstep=substeps)
+            times[i] += time.perf_counter() - t
+    m.tendon_frictionloss[:] = saved
+    return times[0] / steps, times[1] / steps
+
+
+def cost_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str, float]:
+    """us per ``env.step`` of each part (``PARTS``) and ``"total"``, under random actions."""
+    env = gym.make(env_id, action_mode=action_mode)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    ex = _instrument(env)
+    for _ in range(20):  # warm-up (the first calls compile or load the kernels)
+        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+    ex.parts.clear()
+    t, n = time.perf_counter(), 0
+    while n < steps:
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape)
+                                        .astype(np.float32))
+        n += 1
+        if term or trunc:
+            env.reset()
+    total = time.perf_counter() - t
+    out = {k: 1e6 * v / n for k, v in ex.parts.items()}
+    with_rows, without = _friction_rows(env, rng, min(steps, 60))
+    env.close()
+    rows = max(0.0, with_rows - without) / with_rows * out.get("physics", 0.0)
+    out["friction rows"] = rows
+    out["physics"] = out.get("physics", 0.0) - rows
+    out["total"] = 1e6 * total / n
+    out["rest"] = out["total"] - sum(out.get(k, 0.0) for k in PARTS if k != "rest")
+    return {k: out.get(k, 0.0) for k in (*PARTS, "total")}
+
+
+def split_table(rows: dict[str, dict[str, float]]) -> list[str]:
+    """Markdown: one row per env ID, us per step of each part and the total."""
+    lines = ["| env (arm) | " + " | ".join(PARTS) + " | total (us) |",
+             "|---|" + "---|" * (len(PARTS) + 1)]
+    for env_id, parts in rows.items():
+        cells = [f"{parts[k]:.0f}" for k in PARTS]
+        name = env_id.split("/", 1)[-1]  # the short name: the full ID heads other tables' rows
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {parts['total']:.0f} |")
+    return lines + [""]
