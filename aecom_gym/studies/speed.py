@@ -468,7 +468,7 @@ def main(argv=None) -> None:
     p.add_argument("--against", metavar="REV",
                    help="instead: this checkout side by side with git revision REV "
                         "(aecom_gym.studies.speed_against)")
-    p.add_argument("--rounds", type=int, default=5, help="with --against: alternating rounds")
+    p.add_argument("--rounds", type=int, default=5, help="with --against: rounds")
     p.add_argument("--steps", type=int, default=300, help="with --against: steps per ID")
     args = p.parse_args(argv)
     if args.against is not None:

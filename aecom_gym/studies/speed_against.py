@@ -1,16 +1,18 @@
 """Side by side with another commit: steps/s of every env ID and of the 8-world vector env,
 ``env.step`` over the naive physics it runs, and the first use in a new process.
 
-    python -m aecom_gym.bench --against 26aa9ca             # 5 alternating rounds
+    python -m aecom_gym.bench --against 26aa9ca             # 5 rounds
     python -m aecom_gym.bench --against 26aa9ca --rounds 7 --steps 300
 
 The other commit is checked out into a temporary git worktree (so this must run from a git
 checkout) and imported from there, with the same Python and packages as this checkout. Each
-round measures both commits, each in a fresh process, in alternating order; every figure is
-the median over the rounds and each ratio compares medians of the same run. Figures are CPU
-time (``time.process_time``) with one thread (``OMP_NUM_THREADS=1``, ``mujoco.batch`` with
-1 thread), under random actions after a 20-step warm-up, so a busy machine slows them less
-than wall time; the first-use figures are wall time, as a user waits for them.
+round measures both commits at once, each in a fresh single-threaded process on its own core
+(``OMP_NUM_THREADS=1``, ``mujoco.batch`` with 1 thread): on a shared host whose speed drifts
+by tens of percent within seconds, two processes that run together see the same drift, and
+two that take turns do not. Each ratio is the median over the rounds of that round's ratio;
+the absolute figures are medians too (with their range). Figures are CPU time
+(``time.process_time``) under random actions after a 20-step warm-up; the first-use figures
+are wall time, as a user waits for them, measured one process at a time.
 
 - **steps/s**: ``env.step`` calls per CPU second, episodes reset as they end (in the time).
 - **vector env, per world-step**: ``gym.make_vec(id, 8, vectorization_mode="vector_entry_point")``
@@ -117,12 +119,21 @@ def _env(tree: Path, **extra: str) -> dict:
     return env
 
 
+def _start(code: str, tree: Path, args: list[str], **extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", code, *args], env=_env(tree, **extra),
+                            cwd=tempfile.gettempdir(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _finish(proc: subprocess.Popen, tree: Path) -> str:
+    out, err = proc.communicate()
+    if proc.returncode:
+        raise RuntimeError(f"measuring {tree} failed:\n{err[-3000:]}")
+    return out
+
+
 def _run(code: str, tree: Path, args: list[str], **extra: str) -> str:
-    done = subprocess.run([sys.executable, "-c", code, *args], env=_env(tree, **extra),
-                          cwd=tempfile.gettempdir(), capture_output=True, text=True)
-    if done.returncode:
-        raise RuntimeError(f"measuring {tree} failed:\n{done.stderr[-3000:]}")
-    return done.stdout
+    return _finish(_start(code, tree, args, **extra), tree)
 
 
 def first_use(tree: Path) -> tuple[float, float]:
@@ -156,10 +167,12 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
         try:
             trees = {"this": ROOT, rev: other}
             runs: dict[str, list[dict]] = {k: [] for k in trees}
-            for r in range(rounds):
-                for name in (list(trees) if r % 2 == 0 else list(trees)[::-1]):
-                    runs[name].append(json.loads(_run(_MEASURE, trees[name], [str(steps)])))
-                    print(f"round {r + 1}/{rounds}: {name} measured", file=sys.stderr)
+            for r in range(rounds):  # both at once: the same drift of the host for both
+                procs = {name: _start(_MEASURE, tree, [str(steps)])
+                         for name, tree in trees.items()}
+                for name, proc in procs.items():
+                    runs[name].append(json.loads(_finish(proc, trees[name])))
+                print(f"round {r + 1}/{rounds} measured", file=sys.stderr)
             starts = {name: first_use(tree) for name, tree in trees.items()}
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
@@ -167,28 +180,41 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
     return {"rev": rev, "rounds": rounds, "steps": steps, "runs": runs, "first_use": starts}
 
 
-def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
+def _values(rows: list[dict], *keys: str) -> list[float]:
     values = []
     for row in rows:
         for k in keys:
             row = row[k]
         values.append(row)
+    return values
+
+
+def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
+    values = _values(rows, *keys)
     return statistics.median(values), min(values), max(values)
+
+
+def _ratio(ours: list[dict], theirs: list[dict], *keys: str) -> float:
+    """The median over rounds of each round's ratio, ours / theirs."""
+    return statistics.median(a / b for a, b in zip(_values(ours, *keys), _values(theirs, *keys),
+                                                   strict=True))
 
 
 def format_table(m: dict) -> str:
     rev, runs = m["rev"], m["runs"]
-    lines = [f"Side by side with `{rev}`: median of {m['rounds']} alternating rounds "
-             f"({m['steps']} steps per ID), CPU time, one thread.", "",
+    lines = [f"Side by side with `{rev}`: {m['rounds']} rounds, both commits at once "
+             f"({m['steps']} steps per ID), CPU time, one thread each; medians (range), and "
+             "the median of the rounds' ratios.", "",
              f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
+        ratio = _ratio(runs["this"], runs[rev], "ids", env_id, "steps_per_s")
         lines.append(f"| {env_id}, steps/s | {ours[0]:,.0f} ({ours[1]:,.0f}-{ours[2]:,.0f}) | "
-                     f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | "
-                     f"{ours[0] / theirs[0]:.2f}x |")
+                     f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | {ratio:.2f}x |")
     ours, theirs = (_median(runs[k], "vector") for k in ("this", rev))
+    ratio = _ratio(runs["this"], runs[rev], "vector")
     lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
-                 f"{ours[0] / theirs[0]:.2f}x |")
+                 f"{ratio:.2f}x |")
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
         lines.append(f"| {env_id}, env.step / naive physics | {ours[0]:.2f} | "
