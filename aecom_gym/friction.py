@@ -9,25 +9,30 @@ is ``T_spool exp(-mu Theta)`` when the spool pulls in, where ``Theta`` is the to
 
 How it is simulated. MuJoCo's ``frictionloss`` on the tendon itself would be the wrong
 element: it acts on the tendon's total length (the rope's stretch), adds the same force at
-the spool and at the arm, and is a constant, not proportional to tension. Here each hole
-``j`` of tendon ``i`` gets a *partial* spatial tendon ``hole_friction_i_j`` from hole ``j`` to
-the terminating disk, with no spring. Its length changes exactly as the rope slides through
-hole ``j``, and a friction-loss force ``f_j`` on it changes the tension of every segment
+the spool and at the arm, and is a constant, not proportional to tension. Here each hole ``j``
+of tendon ``i`` has a tendon ``hole_friction_i_j`` whose length rate is the rate at which the
+rope slides through the hole: that of ``L_ij``, the rope's path from hole ``j`` to the
+terminating disk. A friction-loss force ``f_j`` on it changes the tension of every segment
 beyond hole ``j`` by ``-f_j``, with the reaction on disk ``j``: the spool segment carries the
 rope's spring tension ``T = k (L - L0)``, the segments down the arm ``T - sum f``. MuJoCo's
-friction-loss constraint gives stiction and sliding; its bound is set before every physics
-step (``FrictionalPhysics``) from the tension, the wrap angles and the sliding directions of
-the last step. Where the rope is drawn towards the spool through hole ``j``:
+friction-loss constraint (one solver row per hole) gives stiction and sliding; its bound is
+set before every physics step (``FrictionalPhysics``) from the tension, the wrap angles and
+the sliding directions of the last step. Where the rope is drawn towards the spool through
+hole ``j``:
 
     F_j = T (exp(-mu Theta_<j) - exp(-mu Theta_<=j)),    sum_j F_j = T (1 - exp(-mu Theta))
 
 and where it is drawn out, ``F_j = T (exp(mu Theta_<=j) - exp(mu Theta_<j))``, summing to
 ``T (exp(mu Theta) - 1)``: the capstan law both ways. A slack tendon has no friction.
 
-How it is computed. The wrap angles and bounds are kernels (``aecom_gym.kernels``): a loop
-over the listed worlds running the same scalar code for each, so a world's bounds do not depend
-on how many are computed with it (~6 us per refresh of one world, ~1.5 us more per world; the
-Python gathering of each world's mu and stiffness and the writing of its row are most of it).
+The hole tendons are *fixed* tendons over gimbals ``j + 1`` to 5 whose coefficients, the
+Jacobian ``dL_ij / dq`` (segment ``k``, disk ``k`` to ``k + 1``, moves with gimbal ``k + 1`` only),
+are rewritten at every refresh: a spatial tendon's row with its Jacobian held for the tick, for
+~13 % less per physics step (docs/model.md). Compiled with the straight arm's coefficients,
+MuJoCo's constraint softness (``tendon_invweight0``) is the spatial path's. Wrap angles, bounds
+and Jacobians are kernels (``aecom_gym.kernels``, the same scalar code for each listed world)
+of the site positions (each disk's frame from its four holes), the tendon lengths and the hole
+tendons' velocities.
 
 What the load cells read. They sit at the spools, so they measure the spool segment, which is
 the rope's spring tension: ``aecom_gym.tendons.rope_tension`` and ``info["tension"]`` remain
@@ -38,12 +43,14 @@ pays out; that difference is the friction error of a tension-based estimate.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
 from aecom_gym.kernels import kernel
+from aecom_gym.kernels.quat import cross
 
 NUM_TENDONS = 4
 NUM_DISKS = 6  # hole 0 in the start disk ... hole 5 in the terminating disk (the anchor)
@@ -52,36 +59,40 @@ COEFFICIENT = "hole_friction"  # the <custom><numeric> holding mu
 #: N per hole: bounds below this are 0, so an arm swaying by a degree or two in flight adds no
 #: solver rows; together < 0.025 N per tendon, half the load cells' 0.05 N noise
 MIN_BOUND = 0.005
+#: coefficients of the 20 hole tendons: hole j's spans gimbals j+1..5, 2 angles each
+NUM_COEFFICIENTS = NUM_TENDONS * sum(2 * (FRICTION_HOLES - j) for j in range(FRICTION_HOLES))
 
 
 def friction_tendon_name(tendon: int, hole: int) -> str:
-    """Name of the partial tendon carrying the friction of ``tendon`` (1-4) at ``hole`` (0-4)."""
+    """Name of the tendon carrying the friction of ``tendon`` (1-4) at ``hole`` (0-4)."""
     return f"hole_friction_{tendon}_{hole}"
 
 
 def add_hole_friction_tendons(spec: mujoco.MjSpec) -> None:
-    """Add the 4 x 5 partial tendons (hole ``j`` to the terminating disk, no spring, friction
-    loss 0 until ``CapstanFriction`` sets it) to ``spec``; invisible (group 5)."""
+    """Add the 4 x 5 hole tendons to ``spec``: fixed tendons over the angles of gimbals
+    ``j + 1`` to 5 (hole ``j`` to the terminating disk), no spring, friction loss 0 until
+    ``CapstanFriction`` sets it, invisible (group 5).
+
+    Their coefficients are the straight arm's ``dL_ij / dq`` (the hole's offset from its
+    gimbal's pivot, ``(y, -x)`` for the x and y hinges), so that MuJoCo's ``tendon_invweight0``
+    is the straight spatial path's; ``CapstanFriction`` overwrites them at every refresh.
+    """
     for i in range(1, NUM_TENDONS + 1):
         for j in range(FRICTION_HOLES):
-            # a hard friction constraint (impedance 0.999, MuJoCo's default is 0.9): at the
-            # default the distal holes, which slide slowly, stayed in the soft constraint's
-            # viscous range at 10-50 % of their bound; at 0.999 every hole reaches its bound
-            tendon = spec.add_tendon(name=friction_tendon_name(i, j), group=5, width=0.0003,
-                                     rgba=[1.0, 0.3, 0.3, 0.0],
+            # impedance 0.999 (MuJoCo's default 0.9 left the slowly sliding distal holes in the
+            # soft constraint's viscous range at 10-50 % of their bound)
+            tendon = spec.add_tendon(name=friction_tendon_name(i, j), group=5,
                                      solimp_friction=[0.999, 0.999, 0.001, 0.5, 2.0])
-            for k in range(j, NUM_DISKS):
-                tendon.wrap_site(f"hole_{i}_{k}")
+            for g in range(j + 1, NUM_DISKS):
+                offset = spec.site(f"hole_{i}_{g}").pos - spec.joint(f"gimbal_{g}_x").pos
+                tendon.wrap_joint(f"gimbal_{g}_x", float(offset[1]))
+                tendon.wrap_joint(f"gimbal_{g}_y", float(-offset[0]))
 
 
 @kernel
 def wrap_angles_kernel(site_xpos, path_sites, out):
-    """Fill ``out`` (N, 4, 5) rad with each world's wrap angles (``CapstanFriction.wrap_angles``).
-
-    Args:
-        site_xpos: (N, nsite, 3) m, site positions of N worlds.
-        path_sites: (4, 7) site ids of each tendon's path: spool, holes 0..5.
-    """
+    """Fill ``out`` (N, 4, 5) rad with the wrap angles of N worlds from their site positions
+    ``site_xpos`` (N, nsite, 3) m (``CapstanFriction.wrap_angles``; ``path_sites`` as there)."""
     for n in range(out.shape[0]):
         _world_wrap_angles(site_xpos[n], path_sites, out[n])
 
@@ -91,51 +102,109 @@ def _world_wrap_angles(xpos, path_sites, theta):
     """One world's (4, 5) wrap angles into ``theta``: the angle between the unit segments on
     either side of holes 0-4; all 0 where a segment has no length (sites at 0: a model whose
     kinematics have not run yet)."""
+    before, after = np.empty(3), np.empty(3)
     for i in range(path_sites.shape[0]):
-        ux = uy = uz = 0.0
         for s in range(path_sites.shape[1] - 1):  # spool->hole 0, hole 0->1, ..., 4->5
-            a, b = path_sites[i, s], path_sites[i, s + 1]
-            dx = xpos[b, 0] - xpos[a, 0]
-            dy = xpos[b, 1] - xpos[a, 1]
-            dz = xpos[b, 2] - xpos[a, 2]
-            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if norm == 0.0:
+            if _unit_difference(xpos, path_sites[i, s + 1], path_sites[i, s], after) == 0.0:
                 theta[:, :] = 0.0
                 return
-            # divide (not multiply by 1 / norm): the rounding of the numpy this replaced
-            dx, dy, dz = dx / norm, dy / norm, dz / norm
             if s > 0:
-                cos = ux * dx + uy * dy + uz * dz
+                cos = before[0] * after[0] + before[1] * after[1] + before[2] * after[2]
                 if cos > 1.0:  # comparisons, not min/max: a NaN stays NaN, as in numpy
                     cos = 1.0
                 if cos < -1.0:
                     cos = -1.0
                 theta[i, s - 1] = math.acos(cos)
-            ux, uy, uz = dx, dy, dz
+            before, after = after, before
 
 
 @kernel
-def capstan_bounds(worlds, site_xpos, ten_length, ten_velocity, mu, stiffness, path_sites,
-                   tendons, friction_tendons, rest_length, out):
-    """Fill ``out`` (n, 4, 5) N with the bounds of the n listed worlds (``CapstanFriction.bounds``).
+def capstan_refresh(worlds, site_xpos, ten_length, ten_velocity, mu, stiffness, path_sites,
+                    offsets, tendons, friction_tendons, rest_length, bounds, coefficients):
+    """Fill the bounds and the hole tendons' coefficients of the n listed worlds
+    (``CapstanFriction.bounds``, ``CapstanFriction.apply``).
 
     Args:
         worlds: (n,) int, rows of the next three arrays.
         site_xpos: (N, nsite, 3) m; ten_length: (N, ntendon) m; ten_velocity: (N, ntendon) m/s.
         mu: (n,) friction coefficients; stiffness: (n, 4) N/m, the four ropes' (row k: world
             ``worlds[k]``'s).
-        path_sites: (4, 7) site ids; tendons: (4,) rope tendon ids; friction_tendons: (4, 5)
-            partial tendon ids; rest_length: (4,) m, the ropes' L0.
+        path_sites, offsets, tendons, friction_tendons, rest_length: ``CapstanFriction``'s.
+        bounds: (n, 4, 5) out, N.
+        coefficients: (n, NUM_COEFFICIENTS) out, m/rad: tendon (i, j)'s, i then j, in the
+            order of its joints (gimbal j+1 x, y, ..., gimbal 5 x, y).
     """
-    if mu.shape[0] != worlds.shape[0] or stiffness.shape[0] != worlds.shape[0] \
-            or out.shape[0] != worlds.shape[0]:
-        raise ValueError("capstan_bounds: mu, stiffness and out need a row per listed world")
-    for n in range(worlds.shape[0]):
+    n_worlds = worlds.shape[0]
+    if mu.shape[0] != n_worlds or stiffness.shape[0] != n_worlds \
+            or bounds.shape[0] != n_worlds or coefficients.shape[0] != n_worlds:
+        raise ValueError("capstan_refresh: mu, stiffness and the outputs need a row per world")
+    jac = np.empty((NUM_TENDONS, FRICTION_HOLES, 2))
+    scratch = np.empty((7, 3))
+    for n in range(n_worlds):
         w = worlds[n]
         if w < 0 or w >= site_xpos.shape[0]:
-            raise IndexError("capstan_bounds: a listed world is outside the state arrays")
+            raise IndexError("capstan_refresh: a listed world is outside the state arrays")
         _world_bounds(site_xpos[w], ten_length[w], ten_velocity[w], mu[n], stiffness[n],
-                      path_sites, tendons, friction_tendons, rest_length, out[n])
+                      path_sites, tendons, friction_tendons, rest_length, bounds[n])
+        _world_jacobians(site_xpos[w], path_sites, offsets, jac, scratch)
+        c = 0
+        for i in range(NUM_TENDONS):
+            for j in range(FRICTION_HOLES):
+                for k in range(j, FRICTION_HOLES):  # the path beyond hole j: segments j..4
+                    coefficients[n, c] = jac[i, k, 0]
+                    coefficients[n, c + 1] = jac[i, k, 1]
+                    c += 2
+
+
+@kernel
+def _world_jacobians(xpos, path_sites, offsets, jac, scratch):
+    """One world's (4, 5, 2) ``jac[i, k]``: d(length of tendon i's segment from disk k to disk
+    k + 1) / d(gimbal k + 1's x and y angles), m/rad; the straight arm's where a segment has
+    no length (sites at 0: kinematics not run yet).
+
+    Gimbal k + 1's x hinge turns about disk k's x axis, its y hinge about disk k + 1's y axis
+    (x is applied first); a hole p on disk k + 1 moves by ``axis x (p - pivot)``, and the
+    segment's length by that along the segment's direction ``u``. Each disk's frame comes from
+    its holes: tendon 1 at +x, 3 at -x, 2 at -y, 4 at +y (``CapstanFriction`` checks it).
+    """
+    ax, ex, ey, ez, u, r, t = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                               scratch[5], scratch[6])
+    degenerate = False
+    for k in range(FRICTION_HOLES):
+        near, far = k + 1, k + 2  # columns of path_sites: holes on disk k and on disk k + 1
+        sizes = (_unit_difference(xpos, path_sites[0, near], path_sites[2, near], ax),
+                 _unit_difference(xpos, path_sites[0, far], path_sites[2, far], ex),
+                 _unit_difference(xpos, path_sites[3, far], path_sites[1, far], ey))
+        degenerate |= sizes[0] == 0.0 or sizes[1] == 0.0 or sizes[2] == 0.0
+        cross(ex, ey, ez)
+        for i in range(NUM_TENDONS):
+            degenerate |= _unit_difference(xpos, path_sites[i, far], path_sites[i, near],
+                                           u) == 0.0
+            for c in range(3):  # the hole on disk k + 1 from the pivot, in the world
+                r[c] = (ex[c] * offsets[i, k, 0] + ey[c] * offsets[i, k, 1]
+                        + ez[c] * offsets[i, k, 2])
+            cross(ax, r, t)
+            jac[i, k, 0] = u[0] * t[0] + u[1] * t[1] + u[2] * t[2]
+            cross(ey, r, t)
+            jac[i, k, 1] = u[0] * t[0] + u[1] * t[1] + u[2] * t[2]
+    if degenerate:  # the straight arm's (u = z, hinge axes x and y)
+        for i in range(NUM_TENDONS):
+            for k in range(FRICTION_HOLES):
+                jac[i, k, 0] = offsets[i, k, 1]
+                jac[i, k, 1] = -offsets[i, k, 0]
+
+
+@kernel
+def _unit_difference(xpos, head, tail, out):
+    """``out`` = the unit vector from site ``tail`` to site ``head``; returns the distance
+    (m; 0 leaves ``out`` at 0)."""
+    for c in range(3):
+        out[c] = xpos[head, c] - xpos[tail, c]
+    norm = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    if norm > 0.0:
+        for c in range(3):  # divide (not multiply by 1 / norm): the numpy it replaced rounded so
+            out[c] /= norm
+    return norm
 
 
 @kernel
@@ -165,21 +234,30 @@ class CapstanFriction:
     """The capstan model's friction bounds for one model layout (ids resolved once).
 
     Args:
-        model: a compiled AeCoM model (with the partial tendons of ``add_hole_friction_tendons``).
+        model: a compiled AeCoM model (with the hole tendons of ``add_hole_friction_tendons``).
+
+    Raises:
+        ValueError: where the arm is not the layout the kernels assume (``_gimbal_offsets``).
     """
 
     def __init__(self, model: mujoco.MjModel):
-        self.tendons = np.array([model.tendon(f"tendon_{i}").id
-                                 for i in range(1, NUM_TENDONS + 1)])
-        self.friction_tendons = np.array(
-            [[model.tendon(friction_tendon_name(i, j)).id for j in range(FRICTION_HOLES)]
-             for i in range(1, NUM_TENDONS + 1)])
-        self.path_sites = np.array(
-            [[model.site(f"spool_{i}").id] + [model.site(f"hole_{i}_{k}").id
-                                              for k in range(NUM_DISKS)]
-             for i in range(1, NUM_TENDONS + 1)])  # (4, 7): spool, holes 0..5
+        tendon, site = mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
+        rows = range(1, NUM_TENDONS + 1)
+        self.tendons = _ids(model, tendon, [f"tendon_{i}" for i in rows])
+        self.friction_tendons = _ids(model, tendon, [friction_tendon_name(i, j) for i in rows
+                                                     for j in range(FRICTION_HOLES)]
+                                     ).reshape(NUM_TENDONS, FRICTION_HOLES)
+        self.path_sites = _ids(model, site, [f"hole_{i}_{k}" if k >= 0 else f"spool_{i}"
+                                             for i in rows for k in range(-1, NUM_DISKS)]
+                               ).reshape(NUM_TENDONS, NUM_DISKS + 1)  # spool, holes 0..5
         self.rest_length = model.tendon_lengthspring[self.tendons, 1].copy()
         self.coefficient_adr = int(model.numeric(COEFFICIENT).adr[0])
+        gimbals = _ids(model, mujoco.mjtObj.mjOBJ_JOINT,
+                       [f"gimbal_{g}_{a}" for g in range(1, NUM_DISKS) for a in "xy"])
+        #: (4, 5, 3) m: tendon i's hole on disk k + 1 in that disk's frame, from its pivot
+        self.offsets = _gimbal_offsets(model, self.path_sites, gimbals.reshape(-1, 2))
+        #: (NUM_COEFFICIENTS,) the hole tendons' coefficients in ``model.wrap_prm``
+        self.coefficient_slots = _coefficient_slots(model, self.friction_tendons, gimbals)
 
     def coefficient(self, model: mujoco.MjModel) -> float:
         """mu of ``model`` (a world's copy, possibly randomised)."""
@@ -200,7 +278,7 @@ class CapstanFriction:
                mu: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
         """(N, 4, 5) N: each hole's friction bound, the capstan drop across it.
 
-        Where the rope is drawn towards the spool through hole ``j`` (its partial tendon
+        Where the rope is drawn towards the spool through hole ``j`` (its hole tendon
         shortens) the tension falls towards the tip, ``T (e^(-mu Theta_<j) - e^(-mu
         Theta_<=j))``; where it is drawn out (paying out), it rises towards the tip, ``T
         (e^(mu Theta_<=j) - e^(mu Theta_<j))``. ``T`` is the spool segment's tension, the rope
@@ -210,21 +288,29 @@ class CapstanFriction:
         Args:
             site_xpos: (N, nsite, 3) site positions.
             ten_length: (N, ntendon) tendon lengths.
-            ten_velocity: (N, ntendon) tendon length rates.
+            ten_velocity: (N, ntendon) tendon length rates (the hole tendons' give the
+                sliding directions).
             mu: (N,) friction coefficients.
             stiffness: (N, 4) tendon stiffness (N/m) of each world.
         """
-        n = site_xpos.shape[0]
-        out = np.empty((n, NUM_TENDONS, FRICTION_HOLES))
-        capstan_bounds(np.arange(n), site_xpos, ten_length, ten_velocity,
-                       np.asarray(mu, float), np.asarray(stiffness, float), self.path_sites,
-                       self.tendons, self.friction_tendons, self.rest_length, out)
-        return out
+        return self._refresh(np.arange(site_xpos.shape[0]), site_xpos, ten_length,
+                             ten_velocity, np.asarray(mu, float),
+                             np.asarray(stiffness, float))[0]
+
+    def _refresh(self, worlds, site_xpos, ten_length, ten_velocity, mu, stiffness):
+        """(bounds, coefficients) of the listed worlds (``capstan_refresh``)."""
+        n = len(worlds)
+        bounds = np.empty((n, NUM_TENDONS, FRICTION_HOLES))
+        coefficients = np.empty((n, NUM_COEFFICIENTS))
+        capstan_refresh(worlds, site_xpos, ten_length, ten_velocity, mu, stiffness,
+                        self.path_sites, self.offsets, self.tendons, self.friction_tendons,
+                        self.rest_length, bounds, coefficients)
+        return bounds, coefficients
 
     def apply(self, models: Sequence[mujoco.MjModel], site_xpos: np.ndarray,
               ten_length: np.ndarray, ten_velocity: np.ndarray, worlds: np.ndarray) -> None:
-        """Write the bounds of the listed worlds into their models' ``tendon_frictionloss``
-        (arrays as for ``bounds``, with all N worlds)."""
+        """Write the listed worlds' bounds and hole-tendon coefficients into their models
+        (``tendon_frictionloss``, ``wrap_prm``; arrays as for ``bounds``, with all N worlds)."""
         views = [ModelViews(models[w], self) for w in worlds]
         self.apply_views(views, site_xpos, ten_length, ten_velocity, worlds)
 
@@ -238,11 +324,10 @@ class CapstanFriction:
             raise TypeError(f"worlds must be world indices, got dtype {worlds.dtype}")
         mu = np.array([v.numeric[self.coefficient_adr] for v in views])
         k = np.array([v.stiffness[self.tendons] for v in views])
-        f = np.empty((len(views), NUM_TENDONS, FRICTION_HOLES))
-        capstan_bounds(worlds, site_xpos, ten_length, ten_velocity, mu, k, self.path_sites,
-                       self.tendons, self.friction_tendons, self.rest_length, f)
-        for v, row in zip(views, f, strict=True):
-            v.frictionloss[self.friction_tendons] = row
+        bounds, coefficients = self._refresh(worlds, site_xpos, ten_length, ten_velocity, mu, k)
+        for v, f, c in zip(views, bounds, coefficients, strict=True):
+            v.frictionloss[self.friction_tendons] = f
+            v.wrap_prm[self.coefficient_slots] = c
 
 
 class ModelViews:
@@ -253,6 +338,7 @@ class ModelViews:
         self.numeric = model.numeric_data
         self.stiffness = model.tendon_stiffness
         self.frictionloss = model.tendon_frictionloss
+        self.wrap_prm = model.wrap_prm
 
 
 class FrictionalPhysics:
@@ -314,15 +400,21 @@ def with_hole_friction(physics, models: Sequence[mujoco.MjModel]):
     return FrictionalPhysics(physics, models)
 
 
+#: ``step_with_friction``'s ``CapstanFriction`` of each model it has stepped (held weakly)
+_CAPSTANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def step_with_friction(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1,
                        refresh_steps: int = 20) -> None:
     """``mj_step`` ``nstep`` times on a bare model (no env) with the capstan friction, its
     bounds refreshed every ``refresh_steps`` steps as the env does once per flight tick.
 
     For scripts that step ``load_model()`` directly (the static validation, the simulated
-    robot): without this the partial tendons keep their bound of 0 and the arm is frictionless.
+    robot): without this the hole tendons keep their bound of 0 and the arm is frictionless.
     """
-    capstan = CapstanFriction(model)
+    capstan = _CAPSTANS.get(model)
+    if capstan is None:  # ~1.3 ms of id look-ups and layout checks: once per model
+        capstan = _CAPSTANS[model] = CapstanFriction(model)
     if capstan.coefficient(model) == 0.0:
         mujoco.mj_step(model, data, nstep=nstep)
         return
@@ -334,3 +426,75 @@ def step_with_friction(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 
                             data.ten_velocity[None], world)
         mujoco.mj_step(model, data, nstep=n)
         done += n
+
+
+def _ids(model: mujoco.MjModel, kind: mujoco.mjtObj, names: list[str]) -> np.ndarray:
+    """Ids of the named objects of ``kind``; ValueError naming a missing one."""
+    ids = np.array([mujoco.mj_name2id(model, kind, n) for n in names])
+    if (ids < 0).any():
+        raise ValueError(f"hole friction: no {names[int(np.argmin(ids))]!r} in the model")
+    return ids
+
+
+def _gimbal_offsets(model: mujoco.MjModel, path_sites: np.ndarray,
+                    gimbals: np.ndarray) -> np.ndarray:
+    """(4, 5, 3) m: tendon i's hole on disk k + 1 in that disk's frame, from gimbal k + 1's
+    pivot (``gimbals`` (5, 2): its x and y joint ids), after checking the layout
+    ``_world_jacobians`` relies on.
+
+    Raises:
+        ValueError: naming the gimbal whose layout differs.
+    """
+    out = np.empty((NUM_TENDONS, FRICTION_HOLES, 3))
+    jtype, jbody, jpos, jaxis = model.jnt_type, model.jnt_bodyid, model.jnt_pos, model.jnt_axis
+    site_pos, site_body = model.site_pos, model.site_bodyid
+    for g, (jx, jy) in enumerate(gimbals, start=1):
+        body = int(jbody[jx])
+        holes, below = path_sites[:, g + 1], path_sites[:, g]
+        local = site_pos[holes] - jpos[jx]
+        ok = (jtype[jx] == jtype[jy] == mujoco.mjtJoint.mjJNT_HINGE and jy == jx + 1
+              and jbody[jy] == body and np.array_equal(jpos[jx], jpos[jy])
+              and np.array_equal(jaxis[jx], [1, 0, 0]) and np.array_equal(jaxis[jy], [0, 1, 0])
+              and np.array_equal(model.body_quat[body], [1, 0, 0, 0])
+              and (site_body[holes] == body).all()
+              and (site_body[below] == model.body_parentid[body]).all()
+              and _cross_layout(local) and _cross_layout(site_pos[below]))
+        if not ok:
+            raise ValueError(
+                f"hole friction: gimbal {g} is not the layout the capstan Jacobians assume "
+                "(hinges x then y at one pivot of an unrotated disk, tendon 1's and 3's holes "
+                "on +x and -x, 2's and 4's on -y and +y)")
+        out[:, g - 1] = local
+    return out
+
+
+def _cross_layout(p: np.ndarray) -> bool:
+    """Whether holes ``p`` (4, 3) of one disk give its axes: 1 - 3 along +x, 4 - 2 along +y."""
+    x, y = p[0] - p[2], p[3] - p[1]
+    return bool(x[0] > 0 == x[1] == x[2] and y[1] > 0 == y[0] == y[2])
+
+
+def _coefficient_slots(model: mujoco.MjModel, friction_tendons: np.ndarray,
+                       gimbals: np.ndarray) -> np.ndarray:
+    """(NUM_COEFFICIENTS,) indices into ``wrap_prm`` of the hole tendons' coefficients, in
+    ``capstan_refresh``'s order, after checking each tendon's joints (``gimbals`` (10,): the
+    x and y joint ids of gimbals 1-5).
+
+    Raises:
+        ValueError: where a hole tendon is not the one ``add_hole_friction_tendons`` adds.
+    """
+    slots = []
+    adrs, nums = model.tendon_adr, model.tendon_num
+    wrap_type, wrap_objid = model.wrap_type, model.wrap_objid
+    for i in range(NUM_TENDONS):
+        for j in range(FRICTION_HOLES):
+            t = int(friction_tendons[i, j])
+            want = gimbals[2 * j:]  # gimbals j+1..5
+            adr, num = int(adrs[t]), int(nums[t])
+            wraps = slice(adr, adr + num)
+            if (num != len(want) or (wrap_type[wraps] != mujoco.mjtWrap.mjWRAP_JOINT).any()
+                    or not np.array_equal(wrap_objid[wraps], want)):
+                raise ValueError(f"hole friction: {friction_tendon_name(i + 1, j)} is not "
+                                 "add_hole_friction_tendons' fixed tendon")
+            slots.extend(range(adr, adr + num))
+    return np.array(slots)

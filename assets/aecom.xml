@@ -13,9 +13,10 @@
   so it pulls with k (L - L0) when stretched past its rest length L0 and exerts exactly 0
   when paid out (slack). L0 = 0.23 m is the straight-arm path length with the spool at 0, so
   spool position 0 is "just taut" (the calibration zero of the real robot).
-  Friction in the disk holes: aecom_gym.model.build_spec adds a partial tendon hole_friction_i_j
-  from each hole j to the terminating disk; aecom_gym.friction sets its friction loss from the
-  capstan law with the coefficient <numeric name="hole_friction">.
+  Friction in the disk holes: aecom_gym.model.build_spec adds a fixed tendon hole_friction_i_j
+  for each hole j (over the gimbals beyond it); aecom_gym.friction sets its coefficients to the
+  rate at which the rope slides through the hole, and its friction loss from the capstan law
+  with the coefficient <numeric name="hole_friction">.
   A spool is modelled as a slider whose coordinate is the take-up length r_spool * theta (m):
   MuJoCo spatial tendons cannot wind on a rotating joint, and a slider gives the same length
   change. The STS3032 position loop is a position actuator on that slider: its kp is the servo
@@ -86,8 +87,8 @@
     <numeric name="structural_load_limit" data="80"/>
     <!-- capstan friction coefficient of the tendons in the disk holes (braided line on printed
          disks; polymer pairs 0.04-0.3, CRC Materials Science and Engineering Handbook, 2001,
-         Table 399). aecom_gym.friction applies it through the partial tendons hole_friction_i_j
-         (hole j to the terminating disk) that aecom_gym.model.build_spec adds -->
+         Table 399). aecom_gym.friction applies it through the hole tendons hole_friction_i_j
+         (one per hole) that aecom_gym.model.build_spec adds -->
     <numeric name="hole_friction" data="0.15"/>
   </custom>
 

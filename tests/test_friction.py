@@ -58,6 +58,64 @@ def test_a_worlds_bounds_do_not_depend_on_the_batch():
         capstan.apply_views(views, xpos[:1], length[:1], velocity[:1], np.array([1]))
 
 
+def path_jacobians(model, data, capstan):
+    """(4, 5, nv) reference: d(rope path from hole j to the terminating disk) / dq, from
+    MuJoCo's site Jacobians (what a spatial tendon along the path would have)."""
+    def site_jac(site):
+        jac = np.zeros((3, model.nv))
+        mujoco.mj_jacSite(model, data, jac, None, site)
+        return jac
+
+    out = np.zeros((4, 5, model.nv))
+    for i in range(4):
+        for k in range(5):  # segment k: hole k to hole k + 1
+            a, b = capstan.path_sites[i, k + 1], capstan.path_sites[i, k + 2]
+            u = data.site_xpos[b] - data.site_xpos[a]
+            segment = u / np.linalg.norm(u) @ (site_jac(b) - site_jac(a))
+            out[i, :k + 1] += segment  # the path beyond hole j holds segments j..4
+    return out
+
+
+def test_each_hole_tendon_is_the_path_beyond_its_hole():
+    """After a refresh, hole j's fixed tendon has the Jacobian (and so the sliding rate) of the
+    rope's path from hole j to the terminating disk, one solver row per hole; on the straight
+    arm the refresh writes the coefficients it compiled with."""
+    goals = np.array([PRETENSION + 0.008, PRETENSION + 0.002, PRETENSION - 0.002, PRETENSION])
+    model, data, _, capstan = bent_bench(goals, steps=400)
+    rng = np.random.default_rng(0)
+    data.qvel[:] = rng.normal(0.0, 0.5, model.nv)
+    mujoco.mj_forward(model, data)  # the refresh and the reference at the same state
+    capstan.apply([model], data.site_xpos[None], data.ten_length[None], data.ten_velocity[None],
+                  np.array([0]))
+    mujoco.mj_forward(model, data)
+    dense = np.zeros((model.ntendon, model.nv))
+    mujoco.mju_sparse2dense(dense, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr,
+                            model.ten_J_colind)
+    want = path_jacobians(model, data, capstan)
+    assert np.abs(want).max() > 0.01
+    np.testing.assert_allclose(dense[capstan.friction_tendons], want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(data.ten_velocity[capstan.friction_tendons], want @ data.qvel,
+                               rtol=0, atol=1e-14)
+    assert model.tendon_frictionloss[capstan.friction_tendons].min() > 0.01
+    assert friction_rows(data) == 20
+    straight = load_model(mount="bench")
+    compiled = straight.wrap_prm[capstan.coefficient_slots].copy()
+    flat = mujoco.MjData(straight)
+    mujoco.mj_forward(straight, flat)
+    capstan.apply([straight], flat.site_xpos[None], flat.ten_length[None],
+                  flat.ten_velocity[None], np.array([0]))
+    np.testing.assert_array_equal(straight.wrap_prm[capstan.coefficient_slots], compiled)
+
+
+def test_a_layout_the_jacobians_do_not_cover_is_refused():
+    from aecom_gym.model import build_spec
+
+    spec = build_spec(mount="bench")
+    spec.joint("gimbal_3_y").axis = [0.0, 0.6, 0.8]
+    with pytest.raises(ValueError, match="gimbal 3"):
+        CapstanFriction(spec.compile())
+
+
 def friction_rows(data) -> int:
     return int((data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON).sum())
 
@@ -97,7 +155,7 @@ def test_wrap_angles_sum_to_the_bend_and_bounds_follow_the_capstan_law():
 
 
 def friction_forces(model, data, capstan):
-    """(4, 5) N: each partial tendon's friction force (+ lowers the tension beyond the hole)."""
+    """(4, 5) N: each hole tendon's friction force (+ lowers the tension beyond the hole)."""
     out = np.zeros(capstan.friction_tendons.shape)
     rows = data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON
     for r in np.flatnonzero(rows):

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import pytest
 
+from aecom_gym import friction
 from aecom_gym import kinematics as kin
 from aecom_gym.envs import health
 from aecom_gym.kernels import quat
@@ -72,7 +73,7 @@ def test_disabled_jit_runs_the_same_code_as_python():
 
 def test_kernels_are_compiled():
     for fn in (arm_estimates, health.runaway, health.crashed, rewards.tracking_reward,
-               quat.quat_mul, kin_kernels.pcc_tip_position):
+               quat.quat_mul, kin_kernels.pcc_tip_position, friction.capstan_refresh):
         assert isinstance(fn, numba.core.registry.CPUDispatcher), fn
 
 
