@@ -42,27 +42,26 @@ _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _CONTACT_OFF = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
 
-def step_sensing_last(models: Sequence[mujoco.MjModel], step: Callable[[int], None],
-                      nstep: int, skip_contacts: Sequence[bool] | None = None) -> None:
+def step_sensing_last(opts: Sequence, step: Callable[[int], None], nstep: int,
+                      skip_contacts: Sequence[bool] | None = None) -> None:
     """Run ``step(n)`` (n substeps of every world) as ``nstep - 1`` substeps with the sensors
-    disabled in ``models``, then one with them as they were; ``skip_contacts[i]`` disables
-    collision detection in ``models[i]`` for all ``nstep`` (see ``contact_gate``)."""
-    flags = [m.opt.disableflags for m in models]
+    disabled in the worlds' options ``opts`` (their models' ``opt``), then one with them as
+    they were; ``skip_contacts[i]`` disables collision detection in world i for all ``nstep``
+    (see ``contact_gate``)."""
+    flags = [o.disableflags for o in opts]
     last = flags if skip_contacts is None else [
         f | _CONTACT_OFF if skip else f for f, skip in zip(flags, skip_contacts, strict=True)]
     try:
         if nstep > 1:
-            _set_flags(models, [f | _SENSOR_OFF for f in last])
+            for o, f in zip(opts, last, strict=True):
+                o.disableflags = f | _SENSOR_OFF
             step(nstep - 1)
-        _set_flags(models, last)
+        for o, f in zip(opts, last, strict=True):
+            o.disableflags = f
         step(1)
     finally:
-        _set_flags(models, flags)
-
-
-def _set_flags(models: Sequence[mujoco.MjModel], flags: list[int]) -> None:
-    for m, f in zip(models, flags, strict=True):
-        m.opt.disableflags = f
+        for o, f in zip(opts, flags, strict=True):
+            o.disableflags = f
 
 
 class SingleWorld:
@@ -72,6 +71,7 @@ class SingleWorld:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
         self.model, self.data = model, data
+        self._opts = (model.opt,)  # fetched once: each access builds a new wrapper
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
         self._warnings = data.warning.number  # a live view, read once
@@ -81,11 +81,17 @@ class SingleWorld:
         """``nstep`` physics steps of the listed worlds (here: world 0 or none); worlds where
         the (N,) mask ``skip_contacts`` is set step without collision detection."""
         if len(worlds):
-            step_sensing_last((self.model,), self._mj_step, nstep,
+            step_sensing_last(self._opts, self._mj_step, nstep,
                               None if skip_contacts is None else skip_contacts[:1])
 
     def _mj_step(self, nstep: int) -> None:
         mujoco.mj_step(self.model, self.data, nstep=nstep)
+
+    def __getstate__(self):
+        return {"model": self.model, "data": self.data}  # the views and the options are rebuilt
+
+    def __setstate__(self, state):
+        self.__init__(state["model"], state["data"])
 
     def field(self, name: str) -> np.ndarray:
         """(N, ...) array over another MjData field (``xfrc_applied`` writable)."""
@@ -127,14 +133,15 @@ class BatchedWorlds:
             setattr(self, name, self.batch.bind(name))
         self._state_size = mujoco.mj_stateSize(models[0], mujoco.mjtState.mjSTATE_INTEGRATION)
         self._models = models
+        self._opts = [m.opt for m in models]
 
     def step(self, worlds: np.ndarray, nstep: int,
              skip_contacts: np.ndarray | None = None) -> None:
         if len(worlds) == self.num_worlds:  # all: the batch's own path, ~60 us faster than ids
-            step_sensing_last(self._models, lambda n: self.batch.step(nstep=n), nstep,
+            step_sensing_last(self._opts, lambda n: self.batch.step(nstep=n), nstep,
                               skip_contacts)
         elif len(worlds):
-            step_sensing_last([self._models[w] for w in worlds],
+            step_sensing_last([self._opts[w] for w in worlds],
                               lambda n: self.batch.step(ids=worlds, nstep=n), nstep,
                               None if skip_contacts is None else skip_contacts[worlds])
 
@@ -156,6 +163,7 @@ class BatchedWorlds:
     def set_models(self, models: list[mujoco.MjModel]) -> None:
         self.batch.set_models(models)
         self._models = models
+        self._opts = [m.opt for m in models]
 
     def sync(self, world: int, data: mujoco.MjData) -> mujoco.MjData:
         return self.batch.get_data(world, data)
