@@ -49,23 +49,29 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from aecom_gym.friction_layout import (
+    FRICTION_HOLES,
+    NUM_DISKS,
+    NUM_TENDONS,
+    coefficient_slots,
+    friction_tendon_name,
+    gimbal_offsets,
+    named_ids,
+)
 from aecom_gym.kernels import kernel
 from aecom_gym.kernels.quat import cross
 
-NUM_TENDONS = 4
-NUM_DISKS = 6  # hole 0 in the start disk ... hole 5 in the terminating disk (the anchor)
-FRICTION_HOLES = NUM_DISKS - 1  # the anchor hole does not slide
+__all__ = ["COEFFICIENT", "FRICTION_HOLES", "MIN_BOUND", "NUM_DISKS", "NUM_TENDONS",
+           "CapstanFriction", "FrictionalPhysics", "ModelViews", "add_hole_friction_tendons",
+           "capstan_refresh", "friction_tendon_name", "step_with_friction",
+           "with_hole_friction"]
+
 COEFFICIENT = "hole_friction"  # the <custom><numeric> holding mu
 #: N per hole: bounds below this are 0, so an arm swaying by a degree or two in flight adds no
 #: solver rows; together < 0.025 N per tendon, half the load cells' 0.05 N noise
 MIN_BOUND = 0.005
 #: coefficients of the 20 hole tendons: hole j's spans gimbals j+1..5, 2 angles each
 NUM_COEFFICIENTS = NUM_TENDONS * sum(2 * (FRICTION_HOLES - j) for j in range(FRICTION_HOLES))
-
-
-def friction_tendon_name(tendon: int, hole: int) -> str:
-    """Name of the tendon carrying the friction of ``tendon`` (1-4) at ``hole`` (0-4)."""
-    return f"hole_friction_{tendon}_{hole}"
 
 
 def add_hole_friction_tendons(spec: mujoco.MjSpec) -> None:
@@ -243,21 +249,21 @@ class CapstanFriction:
     def __init__(self, model: mujoco.MjModel):
         tendon, site = mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
         rows = range(1, NUM_TENDONS + 1)
-        self.tendons = _ids(model, tendon, [f"tendon_{i}" for i in rows])
-        self.friction_tendons = _ids(model, tendon, [friction_tendon_name(i, j) for i in rows
+        self.tendons = named_ids(model, tendon, [f"tendon_{i}" for i in rows])
+        self.friction_tendons = named_ids(model, tendon, [friction_tendon_name(i, j) for i in rows
                                                      for j in range(FRICTION_HOLES)]
                                      ).reshape(NUM_TENDONS, FRICTION_HOLES)
-        self.path_sites = _ids(model, site, [f"hole_{i}_{k}" if k >= 0 else f"spool_{i}"
+        self.path_sites = named_ids(model, site, [f"hole_{i}_{k}" if k >= 0 else f"spool_{i}"
                                              for i in rows for k in range(-1, NUM_DISKS)]
                                ).reshape(NUM_TENDONS, NUM_DISKS + 1)  # spool, holes 0..5
         self.rest_length = model.tendon_lengthspring[self.tendons, 1].copy()
         self.coefficient_adr = int(model.numeric(COEFFICIENT).adr[0])
-        gimbals = _ids(model, mujoco.mjtObj.mjOBJ_JOINT,
+        gimbals = named_ids(model, mujoco.mjtObj.mjOBJ_JOINT,
                        [f"gimbal_{g}_{a}" for g in range(1, NUM_DISKS) for a in "xy"])
         #: (4, 5, 3) m: tendon i's hole on disk k + 1 in that disk's frame, from its pivot
-        self.offsets = _gimbal_offsets(model, self.path_sites, gimbals.reshape(-1, 2))
+        self.offsets = gimbal_offsets(model, self.path_sites, gimbals.reshape(-1, 2))
         #: (NUM_COEFFICIENTS,) the hole tendons' coefficients in ``model.wrap_prm``
-        self.coefficient_slots = _coefficient_slots(model, self.friction_tendons, gimbals)
+        self.coefficient_slots = coefficient_slots(model, self.friction_tendons, gimbals)
 
     def coefficient(self, model: mujoco.MjModel) -> float:
         """mu of ``model`` (a world's copy, possibly randomised)."""
@@ -356,8 +362,11 @@ class FrictionalPhysics:
         self._bind_velocity()
 
     def _bind_velocity(self) -> None:
-        # the backends expose no tendon velocity: a (N, ntendon) view of their own
+        # the backends expose no tendon velocity: a (N, ntendon) view of their own; their own
+        # arrays are bound too (a lookup through __getattr__ costs ~0.5 us, ~20 a step)
         inner = self.inner
+        for name in inner.fields:
+            setattr(self, name, getattr(inner, name))
         self._ten_velocity = (inner.data.ten_velocity[None] if hasattr(inner, "data")
                               else inner.batch.bind("ten_velocity"))
 
@@ -426,75 +435,3 @@ def step_with_friction(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 
                             data.ten_velocity[None], world)
         mujoco.mj_step(model, data, nstep=n)
         done += n
-
-
-def _ids(model: mujoco.MjModel, kind: mujoco.mjtObj, names: list[str]) -> np.ndarray:
-    """Ids of the named objects of ``kind``; ValueError naming a missing one."""
-    ids = np.array([mujoco.mj_name2id(model, kind, n) for n in names])
-    if (ids < 0).any():
-        raise ValueError(f"hole friction: no {names[int(np.argmin(ids))]!r} in the model")
-    return ids
-
-
-def _gimbal_offsets(model: mujoco.MjModel, path_sites: np.ndarray,
-                    gimbals: np.ndarray) -> np.ndarray:
-    """(4, 5, 3) m: tendon i's hole on disk k + 1 in that disk's frame, from gimbal k + 1's
-    pivot (``gimbals`` (5, 2): its x and y joint ids), after checking the layout
-    ``_world_jacobians`` relies on.
-
-    Raises:
-        ValueError: naming the gimbal whose layout differs.
-    """
-    out = np.empty((NUM_TENDONS, FRICTION_HOLES, 3))
-    jtype, jbody, jpos, jaxis = model.jnt_type, model.jnt_bodyid, model.jnt_pos, model.jnt_axis
-    site_pos, site_body = model.site_pos, model.site_bodyid
-    for g, (jx, jy) in enumerate(gimbals, start=1):
-        body = int(jbody[jx])
-        holes, below = path_sites[:, g + 1], path_sites[:, g]
-        local = site_pos[holes] - jpos[jx]
-        ok = (jtype[jx] == jtype[jy] == mujoco.mjtJoint.mjJNT_HINGE and jy == jx + 1
-              and jbody[jy] == body and np.array_equal(jpos[jx], jpos[jy])
-              and np.array_equal(jaxis[jx], [1, 0, 0]) and np.array_equal(jaxis[jy], [0, 1, 0])
-              and np.array_equal(model.body_quat[body], [1, 0, 0, 0])
-              and (site_body[holes] == body).all()
-              and (site_body[below] == model.body_parentid[body]).all()
-              and _cross_layout(local) and _cross_layout(site_pos[below]))
-        if not ok:
-            raise ValueError(
-                f"hole friction: gimbal {g} is not the layout the capstan Jacobians assume "
-                "(hinges x then y at one pivot of an unrotated disk, tendon 1's and 3's holes "
-                "on +x and -x, 2's and 4's on -y and +y)")
-        out[:, g - 1] = local
-    return out
-
-
-def _cross_layout(p: np.ndarray) -> bool:
-    """Whether holes ``p`` (4, 3) of one disk give its axes: 1 - 3 along +x, 4 - 2 along +y."""
-    x, y = p[0] - p[2], p[3] - p[1]
-    return bool(x[0] > 0 == x[1] == x[2] and y[1] > 0 == y[0] == y[2])
-
-
-def _coefficient_slots(model: mujoco.MjModel, friction_tendons: np.ndarray,
-                       gimbals: np.ndarray) -> np.ndarray:
-    """(NUM_COEFFICIENTS,) indices into ``wrap_prm`` of the hole tendons' coefficients, in
-    ``capstan_refresh``'s order, after checking each tendon's joints (``gimbals`` (10,): the
-    x and y joint ids of gimbals 1-5).
-
-    Raises:
-        ValueError: where a hole tendon is not the one ``add_hole_friction_tendons`` adds.
-    """
-    slots = []
-    adrs, nums = model.tendon_adr, model.tendon_num
-    wrap_type, wrap_objid = model.wrap_type, model.wrap_objid
-    for i in range(NUM_TENDONS):
-        for j in range(FRICTION_HOLES):
-            t = int(friction_tendons[i, j])
-            want = gimbals[2 * j:]  # gimbals j+1..5
-            adr, num = int(adrs[t]), int(nums[t])
-            wraps = slice(adr, adr + num)
-            if (num != len(want) or (wrap_type[wraps] != mujoco.mjtWrap.mjWRAP_JOINT).any()
-                    or not np.array_equal(wrap_objid[wraps], want)):
-                raise ValueError(f"hole friction: {friction_tendon_name(i + 1, j)} is not "
-                                 "add_hole_friction_tendons' fixed tendon")
-            slots.extend(range(adr, adr + num))
-    return np.array(slots)

@@ -30,6 +30,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "kinematics": ("aecom_gym.kinematics",),
     "control": ("aecom_gym.control",),
     "plant physics": ("aecom_gym.model", "aecom_gym.model_params", "aecom_gym.friction",
+                      "aecom_gym.friction_layout",
                       "aecom_gym.tendons", "aecom_gym.wind", "aecom_gym.dynamics"),
     "tasks": ("aecom_gym.tasks",),
     "envs": ("aecom_gym.envs", "aecom_gym"),  # aecom_gym/__init__.py registers the envs

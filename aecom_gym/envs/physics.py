@@ -68,6 +68,7 @@ class SingleWorld:
     """One world on its own ``MjData``: the arrays are (1, ...) views of ``data``'s fields."""
 
     num_worlds = 1
+    fields = FIELDS
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
         self.model, self.data = model, data
@@ -121,6 +122,8 @@ class BatchedWorlds:
         models: one model per world (each world's randomised copy), all of one layout.
         nthread: threads (default: min(N, CPU count)).
     """
+
+    fields = FIELDS
 
     def __init__(self, models: list[mujoco.MjModel], nthread: int | None = None):
         from mujoco.batch import Batch
