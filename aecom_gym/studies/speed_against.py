@@ -194,10 +194,10 @@ def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
     return statistics.median(values), min(values), max(values)
 
 
-def _ratio(ours: list[dict], theirs: list[dict], *keys: str) -> float:
-    """The median over rounds of each round's ratio, ours / theirs."""
-    return statistics.median(a / b for a, b in zip(_values(ours, *keys), _values(theirs, *keys),
-                                                   strict=True))
+def _ratio(ours: list[dict], theirs: list[dict], *keys: str) -> str:
+    """The median over rounds of each round's ratio, ours / theirs, with their range."""
+    r = [a / b for a, b in zip(_values(ours, *keys), _values(theirs, *keys), strict=True)]
+    return f"{statistics.median(r):.2f}x ({min(r):.2f}-{max(r):.2f})"
 
 
 def format_table(m: dict) -> str:
@@ -210,11 +210,11 @@ def format_table(m: dict) -> str:
         ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
         ratio = _ratio(runs["this"], runs[rev], "ids", env_id, "steps_per_s")
         lines.append(f"| {env_id}, steps/s | {ours[0]:,.0f} ({ours[1]:,.0f}-{ours[2]:,.0f}) | "
-                     f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | {ratio:.2f}x |")
+                     f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | {ratio} |")
     ours, theirs = (_median(runs[k], "vector") for k in ("this", rev))
     ratio = _ratio(runs["this"], runs[rev], "vector")
     lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
-                 f"{ratio:.2f}x |")
+                 f"{ratio} |")
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
         lines.append(f"| {env_id}, env.step / naive physics | {ours[0]:.2f} | "
