@@ -344,7 +344,11 @@ def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
     env_id, seed, n_envs = config["env"], config["seed"], config["n_envs"]
     norm = config["hyperparams"].get("normalize", {})
     venv = make_venv(env_id, n_envs, seed, config["env_kwargs"], native=cfg.vec == "native")
-    eval_venv = make_venv(env_id, 1, seed + 10_000, config["env_kwargs"], native=False)
+    # the evaluation episodes run side by side, one a world, on the native vector env (SB3's
+    # evaluate_policy gives each world one episode): ~3x faster than one after the other
+    native = cfg.vec == "native"
+    eval_venv = make_venv(env_id, config["eval_episodes"] if native else 1, seed + 10_000,
+                          config["env_kwargs"], native=native)
     if cfg.resume:
         venv = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv)
         model = algo_class(config["algo"]).load(run_dir / "model.zip", env=venv, device="cpu")
