@@ -195,7 +195,8 @@ def test_against_measures_a_tree_and_tabulates_medians():
             "runs": {"this": [run, run, run], "abc": [run, run, run]}}
     table = speed_against.format_table(fake)
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
-    assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table and "| 1.00x (1.00-1.00) |" in table
+    assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
+    assert "| 1.00x (1.00-1.00) |" in table
 
 
 def test_against_an_unknown_revision_says_so():
