@@ -67,6 +67,8 @@ def parse_args(argv):
                    help="episodes per policy in the final comparison (0 skips it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-video", action="store_true", help="do not write eval.mp4")
+    p.add_argument("--torch-threads", type=int, default=1,
+                   help="torch's threads (1: fastest for these small networks)")
     p.add_argument("--vec", choices=("native", "dummy"), default="native",
                    help="training envs: the native threaded vector env or SB3's DummyVecEnv")
     args = p.parse_args(argv)
@@ -82,7 +84,7 @@ def parse_args(argv):
         args.hyperparams = parse_key_values(args.hyperparams, "--hyperparams")
     except ValueError as err:
         p.error(str(err))
-    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes"):
+    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads"):
         value = getattr(args, name)
         if value is not None and value <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive, got {value}")
@@ -103,7 +105,8 @@ def config_from_args(args, command: str) -> TrainConfig:
                        hyperparams=args.hyperparams, out=args.out, resume=args.resume,
                        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                        compare_episodes=args.compare_episodes, progress=not args.no_progress,
-                       vec=args.vec, video=not args.no_video, command=command)
+                       vec=args.vec, video=not args.no_video, command=command,
+                       torch_threads=args.torch_threads)
 
 
 def main(argv=None) -> int:

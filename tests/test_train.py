@@ -106,6 +106,7 @@ HB = "AeCoM/hover-bend-v0"
                                                           "number"),
     (["--env", HB, "--env-kwargs", "bogus=1"], "--env-kwargs {'bogus': 1}"),
     (["--env", HB, "--seed", "-1"], "--seed must be >= 0"),
+    (["--env", HB, "--torch-threads", "0"], "--torch-threads must be positive"),
 ])
 def test_bad_options_one_line_error(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:
@@ -199,3 +200,19 @@ def test_writes_eval_video_of_the_final_policy(tmp_path):
     assert frames.std() > 10  # a picture, not a blank frame
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5  # the scene moves
     assert read_config(run)["done"] is True
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_run_sets_torch_threads(threads, monkeypatch):
+    import torch
+
+    def interrupted(config):
+        raise KeyboardInterrupt
+
+    before = torch.get_num_threads()
+    monkeypatch.setattr(training, "start_run", interrupted)
+    try:
+        result = training.run(training.TrainConfig(env=HB, torch_threads=threads))
+        assert result.status == "interrupted" and torch.get_num_threads() == threads
+    finally:
+        torch.set_num_threads(before)

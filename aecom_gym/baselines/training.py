@@ -65,6 +65,10 @@ class TrainConfig:
         vec: ``native`` (the threaded vector env) or ``dummy`` (SB3's DummyVecEnv).
         video: write ``eval.mp4`` at the end.
         command: the command line recorded in ``config.json``.
+        torch_threads: torch's intra-op threads. 1 by default: for these small MLPs a second
+            thread costs about as much in synchronisation as it computes (PPO on hover-bend, 4
+            envs, 5 alternating pairs on the 2-core VM: median 999 env steps/s with 1 thread,
+            915 with 2), and the physics threads then keep the cores.
     """
 
     env: str | None = None
@@ -84,6 +88,7 @@ class TrainConfig:
     vec: str = "native"
     video: bool = True
     command: str = ""
+    torch_threads: int = 1
 
 
 @dataclass(frozen=True)
@@ -110,6 +115,9 @@ def run(config: TrainConfig, report: Callable[[dict], None] | None = None) -> Ru
     Raises:
         NotARunFolder: ``config.resume`` is not a run folder.
     """
+    import torch
+
+    torch.set_num_threads(config.torch_threads)
     with _interrupts_save():
         try:
             started = start_run(config)
