@@ -229,6 +229,14 @@ def _attitude_error(force, norm_u, yaw, q, scratch, q_e):
 
 
 @kernel
+def _gyroscopic(gains, w, j_w, out):
+    """``out = w x (J w)``, the gyroscopic torque both attitude laws start from (``j_w``: a
+    (3,) scratch for ``J w``)."""
+    mat_vec(gains[_J:_J + 9], w, j_w)
+    cross(w, j_w, out)
+
+
+@kernel
 def flight_tick(buf, m_hat, dt, gains, table, out):
     """One tick of the sliding-mode controller for N worlds.
 
@@ -254,8 +262,7 @@ def flight_tick(buf, m_hat, dt, gains, table, out):
         collective = _attitude_error(force, norm_u, x[_YAW], x[_Q:_Q + 4], quats, q_e)
         # Inner loop: tau = w x (J w) - C_q (w + K_q q_e_vec).
         w = x[_W:_W + 3]
-        mat_vec(gains[_J:_J + 9], w, j_w)
-        cross(w, j_w, torque)
+        _gyroscopic(gains, w, j_w, torque)
         for j in range(3):
             torque[j] -= gains[_C_Q + j] * w[j] + gains[_CK_Q + j] * q_e[1 + j]
         mix_row(collective, torque, table, out[i])
@@ -282,8 +289,7 @@ def rates_tick(buf, gains, table, out):
     j_w, torque = s[0:3], s[3:6]
     for i in range(buf.shape[0]):
         w = buf[i, _R_W:_R_W + 3]
-        mat_vec(gains[_J:_J + 9], w, j_w)
-        cross(w, j_w, torque)
+        _gyroscopic(gains, w, j_w, torque)
         for j in range(3):
             torque[j] -= gains[_C_RATE + j] * (w[j] - buf[i, _R_CMD + j])
         mix_row(buf[i, _R_T], torque, table, out[i])

@@ -48,18 +48,6 @@ def quat_to_mat(q, out):
 
 
 @kernel
-def normalize(v):
-    """Scale ``v`` in place to unit length (a zero vector stays zero)."""
-    n = 0.0
-    for i in range(v.shape[0]):
-        n += v[i] * v[i]
-    if n > 0.0:
-        inv = 1.0 / math.sqrt(n)
-        for i in range(v.shape[0]):
-            v[i] *= inv
-
-
-@kernel
 def small_rotation(v0, v1, v2, out):
     """``out`` = the unit quaternion of the rotation vector ``(v0, v1, v2)`` rad."""
     angle = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)

@@ -72,8 +72,7 @@ def _instrument(env) -> _Exclusive:
         ex.wrap(physics.inner, "step", "physics")
     else:
         ex.wrap(physics, "step", "physics")
-    for name in ("true_signals",):
-        ex.wrap(plant, name, "sensing")
+    ex.wrap(plant, "true_signals", "sensing")
     for name in ("read", "flight_inputs"):
         ex.wrap(plant.sensors, name, "sensing")
     ex.wrap(plant, "_rotor_command", "flight control")
