@@ -3,16 +3,26 @@
     python -m aecom_gym.baselines.benchmark                # baselines + random, all IDs
     python -m aecom_gym.baselines.benchmark --policies runs/hover-bend_ppo_s0 --episodes 20
     python -m aecom_gym.baselines.benchmark --envs AeCoM/hover-bend-v0 --out out/benchmark
+    python -m aecom_gym.baselines.benchmark --runs runs/bench/*_ppo_s* --episodes 10
 
 Every policy runs through one loop (``reset()``, ``predict(obs)``) on the same seeds. Per
 policy and env: mean +- std return, the task metric, slack time and control cost. Writes
 ``benchmark.md``, ``benchmark.csv`` and ``benchmark.png`` into ``--out``.
+
+``--runs`` takes train.py run folders (or folders holding them) as training seeds: the runs of
+one (env ID, algorithm) and their env's baselines play the same episodes, and ``seeds.md``,
+``seeds.csv`` and ``performance_profiles.png`` give per (env ID, policy) the IQM of the
+return, task metric and slack time with 95 % bootstrap intervals (over the training seeds for
+a learned algorithm, over the evaluation episodes for a baseline) and the probability of
+improvement over the best baseline (``aecom_gym.baselines.seeds``; the statistics,
+``aecom_gym.baselines.statistics``, use scipy's bootstrap).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,12 +200,40 @@ def compare_run(run_dir: Path, episodes: int = 10, seed: int = 1000) -> str:
     return write_outputs(results, Path(run_dir) / "comparison")
 
 
+def load_runs(paths) -> dict:
+    """The finished train.py runs among ``paths`` (run folders, or folders holding them) as
+    ``LearnedPolicy`` by run name; unfinished ones are left out with a note on stderr.
+
+    Raises:
+        ValueError: a path that holds no run, no finished run, or two runs of one name.
+    """
+    from aecom_gym.baselines.seeds import find_runs
+    from aecom_gym.deployment.policy import LearnedPolicy
+
+    finished, unfinished = find_runs(paths)
+    for run_dir in unfinished:
+        print(f"--runs: {run_dir} left out: the run has not finished", file=sys.stderr)
+    runs, where = {}, {}
+    for run_dir in finished:
+        policy = LearnedPolicy(run_dir)
+        if policy.name in runs:
+            raise ValueError(f"--runs: two runs named {policy.name}: {where[policy.name]} and "
+                             f"{run_dir}")
+        runs[policy.name], where[policy.name] = policy, run_dir
+    if not runs:
+        raise ValueError("--runs: no finished run among " + " ".join(map(str, paths)))
+    return runs
+
+
 def main(argv=None) -> None:
     from aecom_gym.deployment.policy import LearnedPolicy
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--envs", nargs="*", default=list(aecom_gym.ENV_IDS))
     p.add_argument("--policies", nargs="*", default=[], help="train.py run folders or .zip files")
+    p.add_argument("--runs", nargs="*", default=[], type=Path,
+                   help="train.py run folders, or folders holding them: the training seeds of "
+                        "seeds.md (IQM over seeds, probability of improvement)")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--out", type=Path, default=Path("out/benchmark"))
@@ -207,11 +245,17 @@ def main(argv=None) -> None:
     if args.episodes <= 0:
         p.error("--episodes must be positive")
     learned = []
-    for path in args.policies:
-        try:
+    try:
+        for path in args.policies:
             learned.append(LearnedPolicy(path))
-        except (FileNotFoundError, ValueError) as err:
-            p.error(str(err))
+        runs = load_runs(args.runs) if args.runs else {}
+    except (FileNotFoundError, ValueError) as err:
+        p.error(str(err))
+    if runs:  # the envs of the runs only
+        args.envs = [e for e in args.envs if any(lp.env_id == e for lp in runs.values())]
+        if not args.envs:
+            p.error("--runs: no run is of the --envs given")
+        learned += list(runs.values())
     results = []
     for env_id in args.envs:
         env = gym.make(env_id)
@@ -230,6 +274,14 @@ def main(argv=None) -> None:
                 results += run(env_id, {lp.name: lp}, args.episodes, args.seed,
                                lp.config["env_kwargs"])
     print(write_outputs(results, args.out))
+    if runs:
+        from aecom_gym.baselines.seeds import write_seeds
+
+        meta = {name: {"algo": lp.algo, "seed": lp.config.get("seed"),
+                       "env_kwargs": lp.config.get("env_kwargs") or {}}
+                for name, lp in runs.items()}
+        labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
+        print(write_seeds(results, meta, args.out, labels, args.seed))
 
 
 if __name__ == "__main__":

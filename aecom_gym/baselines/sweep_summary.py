@@ -4,7 +4,8 @@ evaluation return over seeds with a 95 % percentile-bootstrap interval, next to 
 The IQM is the mean of the middle 50 % of the values (``scipy.stats.trim_mean(x, 0.25)``, the
 statistic of Agarwal et al., *Deep RL at the Edge of the Statistical Precipice*, NeurIPS 2021,
 and of their ``rliable``); its interval resamples the seeds with replacement (percentile
-method, 10,000 resamples, a fixed generator, so a summary is reproducible).
+method, 10,000 resamples, a fixed generator, so a summary is reproducible). Both come from
+``aecom_gym.baselines.statistics``.
 """
 
 from __future__ import annotations
@@ -15,37 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from aecom_gym.baselines.statistics import (  # noqa: F401 (iqm: re-exported)
+    iqm,
+    iqm_interval,
+    write_report,
+)
+
 #: columns of summary.csv
 FIELDS = ("env", "policy", "kind", "seeds", "final_eval_iqm", "final_eval_ci_low",
           "final_eval_ci_high", "comparison_iqm", "comparison_ci_low", "comparison_ci_high",
           "comparison_std", "comparison_episodes")
-
-
-def iqm(values, axis: int = -1):
-    """Interquartile mean along ``axis``: 25 % cut off each end (``int(0.25 n)`` values)."""
-    from scipy.stats import trim_mean
-
-    return trim_mean(values, 0.25, axis=axis)
-
-
-def iqm_interval(values, confidence: float = 0.95, n_resamples: int = 10_000,
-                 seed: int = 0) -> tuple[float, float, float]:
-    """``(IQM, low, high)`` of ``values`` with a percentile-bootstrap interval over them.
-
-    One value: no interval (``nan``); equal values: the interval is that value.
-    """
-    from scipy.stats import bootstrap
-
-    x = np.asarray(values, dtype=float)
-    centre = float(iqm(x))
-    if len(x) < 2:
-        return centre, float("nan"), float("nan")
-    if np.all(x == x[0]):  # every resample is the same; scipy would warn on the degenerate case
-        return centre, centre, centre
-    res = bootstrap((x,), iqm, vectorized=True, confidence_level=confidence,
-                    n_resamples=n_resamples, method="percentile",
-                    rng=np.random.default_rng(seed))
-    return centre, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def read_run(run_dir: Path) -> dict | None:
@@ -145,10 +125,5 @@ def write_summary(run_dirs: list[Path], out: Path) -> str:
             "interval.")
     text = f"# Sweep summary\n\n{len(runs)} finished runs under {out}.\n\n{note}\n\n" \
            f"{markdown(rows)}\n"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.md").write_text(text)
-    with (out / "summary.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_report(out, "summary", text, rows, FIELDS)
     return text
