@@ -32,7 +32,8 @@ class AerialGraspEnv(AecomEnv):
     **Reward**: ``reach = exp(-(d / 0.05 m)^2)`` with d the grasp point to object distance;
     ``grasp = 0.5`` while both fingers touch the object; ``lift = clip(h / lift_height, 0, 1)``
     with h the object's height above the table (only while grasped); shared ``slack``,
-    ``action_rate``, ``hover`` terms.
+    ``action_rate``, ``hover`` terms. ``reward="staged"``: reach, align, close, grasp and
+    lift in stages, for learning (``aecom_gym.tasks.aerial_grasp.staged_reward``).
 
     **Success** (``info["is_success"]``): the object has been ``lift_height`` above the table
     and grasped for ``hold_time`` s.
@@ -40,8 +41,8 @@ class AerialGraspEnv(AecomEnv):
     **Episode end**: as hover-bend (crash, structural limit, divergence); truncated after 15 s
     (750 steps at 50 Hz). Success does not end the episode.
 
-    **Arguments**: ``object_range`` (m, 0.2), ``lift_height`` (m, 0.1), ``hold_time`` (s, 1.0);
-    all of ``AecomEnv``'s.
+    **Arguments**: ``object_range`` (m, 0.2), ``lift_height`` (m, 0.1), ``hold_time`` (s, 1.0),
+    ``reward`` (``"dense"`` or ``"staged"``); all of ``AecomEnv``'s.
 
     **Version history**:
 
@@ -50,8 +51,8 @@ class AerialGraspEnv(AecomEnv):
 
 
     def __init__(self, object_range: float = 0.2, lift_height: float = 0.1,
-                 hold_time: float = 1.0, **kwargs):
-        super().__init__(AerialGraspTask(object_range, lift_height, hold_time), **kwargs)
+                 hold_time: float = 1.0, reward: str = "dense", **kwargs):
+        super().__init__(AerialGraspTask(object_range, lift_height, hold_time, reward), **kwargs)
 
     @property
     def lift_height(self) -> float:

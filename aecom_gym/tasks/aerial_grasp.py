@@ -19,6 +19,15 @@ OBJECT_HALF = 0.015  # m, a 30 mm cube
 OBJECT_MASS = 0.03  # kg
 REACH_SCALE = 0.05  # m: the reach term falls to 1/e at this grasp-point distance
 GRASP_REWARD = 0.5  # per step with both fingers on the object
+REWARDS = ("dense", "staged")
+# the staged reward's geometry: the grasp point closes 4 mm above the cube's centre (the finger
+# tips reach 13 mm below it, so they stay off the table), and approaches from 5 cm above it
+STAGED_GRASP_Z = 0.004  # m
+STAGED_APPROACH_Z = 0.05  # m
+STAGED_XY_SCALE = 0.01  # m: horizontal error at which the goal is half-way down
+STAGED_REACH_SCALE = 0.15  # m: the broad reach term is 0.24 at 3.7 cm, 0.5 at 8 cm
+STAGED_ALIGN_SCALE = 0.02  # m: the align and close terms fall to 1/e here
+FINGER_OPEN = 0.025  # m, the finger joint's (and the gripper actuator's) upper limit
 
 
 @functools.lru_cache(maxsize=1)
@@ -59,6 +68,10 @@ class AerialGraspTask(Task):
         object_range: m, the table's random horizontal offset, in [0, 0.5].
         lift_height: m, the lift that counts, in (0, 0.4].
         hold_time: s, held lifted for success, finite and >= 0.
+        reward: ``"dense"`` (reach, grasp, lift) or ``"staged"`` (reach, align, close,
+            grasp, lift: a broad reach towards a goal that sits 5 cm above the cube until the
+            grasp point is over it, then aligned with open fingers, closed at the cube, held,
+            lifted; ``staged_reward``'s docstring). The success criterion is the same.
     """
 
     fields = (("object_error", 3, 10.0), ("object_height", 1, 10.0), ("gripper", 1, 0.1))
@@ -69,7 +82,12 @@ class AerialGraspTask(Task):
     State = GraspState
 
     def __init__(self, object_range: float = 0.2, lift_height: float = 0.1,
-                 hold_time: float = 1.0):
+                 hold_time: float = 1.0, reward: str = "dense"):
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+        self.reward_kind = reward
+        self.terms = ("reach", "align", "close", "grasp", "lift") if reward == "staged" \
+            else type(self).terms
         self.object_range = number("object_range", object_range, ge=0, le=0.5, unit="m")
         self.lift_height = number("lift_height", lift_height, gt=0, le=0.4, unit="m")
         self.hold_time = number("hold_time", hold_time, ge=0, unit="s")
@@ -115,6 +133,9 @@ class AerialGraspTask(Task):
         lifted = grasped & (height >= self.lift_height)
         st.held_time = np.where(lifted, st.held_time + self.ctx.dt, 0.0)
         st.succeeded |= lifted & (st.held_time >= self.hold_time - 1e-9)
+        if self.reward_kind == "staged":
+            return staged_reward(view.grasp_position, obj, view.finger_opening, grasped,
+                                 np.clip(height / self.lift_height, 0.0, 1.0))
         return {
             "reach": np.exp(-dist2 / REACH_SCALE**2),
             "grasp": GRASP_REWARD * grasped,
@@ -129,3 +150,35 @@ class AerialGraspTask(Task):
     def markers(self, view):
         above = view.object_position[0] + np.array([0.0, 0.0, 0.05])
         return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.006, 0, 0], above, [0.1, 0.9, 0.1, 1])]
+
+
+def staged_reward(grasp: np.ndarray, obj: np.ndarray, opening: np.ndarray, grasped: np.ndarray,
+                  lifted: np.ndarray) -> dict[str, np.ndarray]:
+    """The staged grasp reward, each term per step and in [0, 1] (grasp and lift in [0, 2]).
+
+    The goal of the grasp point is ``STAGED_GRASP_Z`` above the cube's centre once it is over
+    the cube, and ``STAGED_APPROACH_Z`` higher while it is not (blended by ``tanh`` of the
+    horizontal error over ``STAGED_XY_SCALE``), so descending is rewarded only from above.
+    With ``d`` the distance to that goal and ``o`` the finger opening over its range:
+
+    ==========  =======================================================================
+    reach       ``1 - tanh(d / 0.15 m)``: a gradient from anywhere in the set-point range
+    align       ``o exp(-(d / 0.02 m)^2)``: at the goal with the fingers open
+    close       ``(1 - o) exp(-(d / 0.02 m)^2)``: at the goal with the fingers closed
+    grasp       2 while both fingers touch the cube
+    lift        ``2 clip(h / lift_height, 0, 1)`` while grasped
+    ==========  =======================================================================
+
+    Args:
+        grasp: (N, 3) m, the grasp point. obj: (N, 3) m, the cube's centre.
+        opening: (N,) m, the finger opening. grasped: (N,) both fingers on the cube.
+        lifted: (N,) the cube's height over the lift height, clipped to [0, 1].
+    """
+    gap = obj - grasp
+    xy = np.hypot(gap[:, 0], gap[:, 1])
+    goal_z = STAGED_GRASP_Z + STAGED_APPROACH_Z * np.tanh(xy / STAGED_XY_SCALE)
+    d = np.sqrt(xy * xy + (gap[:, 2] + goal_z) ** 2)
+    o = np.clip(opening / FINGER_OPEN, 0.0, 1.0)
+    near = np.exp(-(d / STAGED_ALIGN_SCALE) ** 2)
+    return {"reach": 1.0 - np.tanh(d / STAGED_REACH_SCALE), "align": o * near,
+            "close": (1.0 - o) * near, "grasp": 2.0 * grasped, "lift": 2.0 * grasped * lifted}
