@@ -147,6 +147,32 @@ def test_seeds_report_across_envs_is_stratified(tmp_path):
     assert "(no interval)" in md  # the variant's one seed
 
 
+def test_reward_shaped_runs_join_the_baselines_and_budgets_get_their_own_rows(tmp_path):
+    """A run trained with ``reward=...`` only is compared with the registered env's baselines
+    under a name that says so; one algorithm at two budgets gives a row per budget."""
+    from aecom_gym.baselines import seeds
+
+    grasp = "AeCoM/aerial-grasp-v0"
+    assert seeds.split_kwargs({"reward": "staged", "object_range": 0.1}) == (
+        {"object_range": 0.1}, {"reward": "staged"})
+    results = [_result("random", grasp, [0.0, 0.0]), _result("grasp-fsm", grasp, [10.0, 10.0])]
+    runs = {}
+    for s, steps in ((0, 300_000), (1, 300_000), (2, 1_000_000)):
+        name = f"hb_s{s}_{steps}"
+        results.append(_result(name, HB, [float(s), float(s)]))
+        runs[name] = {"algo": "ppo", "seed": s, "env_kwargs": {}, "timesteps": steps}
+    results.append(_result("grasp_s0", grasp, [12.0, 12.0]))
+    runs["grasp_s0"] = {"algo": "ppo", "seed": 0, "env_kwargs": {"reward": "staged"},
+                        "timesteps": 500_000}
+    labels = {env: label for env, (_, _, label) in benchmark.TASK_METRICS.items()}
+    seeds.write_seeds(results, runs, tmp_path, labels)
+    with (tmp_path / "seeds.csv").open() as f:
+        rows = {(r["env"], r["policy"]): r for r in csv.DictReader(f)}
+    shaped = rows[(grasp, "ppo reward=staged")]
+    assert shaped["improvement_over"] == "grasp-fsm" and float(shaped["improvement"]) == 1.0
+    assert rows[(HB, "ppo @300k")]["seeds"] == "0 1" and rows[(HB, "ppo @1M")]["seeds"] == "2"
+
+
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")

@@ -188,10 +188,11 @@ def _plot(results: list[Result], path: Path) -> None:
 
 def compare_run(run_dir: Path, episodes: int = 10, seed: int = 1000) -> str:
     """A train.py run against the random policy and its env's baselines, same seeds."""
+    from aecom_gym.baselines.seeds import split_kwargs
     from aecom_gym.deployment.policy import LearnedPolicy
 
     learned = LearnedPolicy(run_dir)
-    kwargs = learned.config.get("env_kwargs", {})
+    kwargs, _ = split_kwargs(learned.config.get("env_kwargs"))
     env = gym.make(learned.env_id, **kwargs)
     policies = {learned.name: learned, "random": RandomPolicy(env, seed),
                 **baseline_policies(env, learned.env_id)}
@@ -223,6 +224,14 @@ def load_runs(paths) -> dict:
     if not runs:
         raise ValueError("--runs: no finished run among " + " ".join(map(str, paths)))
     return runs
+
+
+def _eval_kwargs(policy) -> dict:
+    """The env kwargs a learned policy plays with: its training's, less those that only
+    shaped the reward (``seeds.TRAINING_KWARGS``)."""
+    from aecom_gym.baselines.seeds import split_kwargs
+
+    return split_kwargs(policy.config.get("env_kwargs"))[0]
 
 
 def main(argv=None) -> None:
@@ -265,20 +274,22 @@ def main(argv=None) -> None:
         size = env.observation_space.shape[0]
         env.close()
         fitting = [lp for lp in learned if lp.env_id in (None, env_id)
-                   and lp.observation_size == size and not lp.config.get("env_kwargs")]
+                   and lp.observation_size == size and not _eval_kwargs(lp)]
         policies.update({lp.name: lp for lp in fitting})
         results += run(env_id, policies, args.episodes, args.seed)
         # learned policies trained with non-default env kwargs run on their own env variant
+        # (those that only shaped the training reward play the registered env, above)
         for lp in learned:
-            if lp.env_id == env_id and lp.config.get("env_kwargs"):
+            if lp.env_id == env_id and _eval_kwargs(lp):
                 results += run(env_id, {lp.name: lp}, args.episodes, args.seed,
-                               lp.config["env_kwargs"])
+                               _eval_kwargs(lp))
     print(write_outputs(results, args.out))
     if runs:
         from aecom_gym.baselines.seeds import write_seeds
 
         meta = {name: {"algo": lp.algo, "seed": lp.config.get("seed"),
-                       "env_kwargs": lp.config.get("env_kwargs") or {}}
+                       "env_kwargs": lp.config.get("env_kwargs") or {},
+                       "timesteps": lp.config.get("timesteps")}
                 for name, lp in runs.items()}
         labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
         print(write_seeds(results, meta, args.out, labels, args.seed))

@@ -39,6 +39,20 @@ FIELDS = ("env", "policy", "kind", "interval_over", "n", "seeds", "episodes",
 #: (column prefix, ``Result`` attribute) of the scores with an IQM and interval
 SCORES = (("return", "returns"), ("metric", "metric"), ("slack_time", "slack_time"))
 ALL_ENVS = "all envs"
+#: env kwargs that shape only the training reward: a run trained with them plays the
+#: registered env, next to its baselines, as a policy named after them (``ppo reward=staged``)
+TRAINING_KWARGS = ("reward",)
+
+
+def split_kwargs(env_kwargs: dict | None) -> tuple[dict, dict]:
+    """``(the env kwargs a run is evaluated with, the training-only ones)``."""
+    kwargs = dict(env_kwargs or {})
+    training = {k: kwargs.pop(k) for k in TRAINING_KWARGS if k in kwargs}
+    return kwargs, training
+
+
+def _budget(steps) -> str:
+    return f"{steps / 1e6:g}M" if steps >= 1_000_000 else f"{steps / 1e3:g}k"
 
 
 def _is_run(path: Path) -> bool:
@@ -103,20 +117,27 @@ def group(results: list, runs: dict[str, dict]) -> list[Group]:
     from aecom_gym.baselines import BASELINES
 
     groups: dict[tuple, Group] = {}
+    budgets: dict[tuple, set] = {}  # (label, name) -> the budgets of its runs
     for res in results:
         run = runs.get(res.policy)
         if run is not None:
-            kwargs = run.get("env_kwargs") or {}
+            kwargs, training = split_kwargs(run.get("env_kwargs"))
             label = res.env + (f" {json.dumps(kwargs, sort_keys=True)}" if kwargs else "")
-            g = groups.setdefault((label, "learned", run["algo"]),
-                                  Group(res.env, label, run["algo"], "learned"))
+            name = " ".join([run["algo"], *(f"{k}={v}" for k, v in training.items())])
+            steps = run.get("timesteps")
+            g = groups.setdefault((label, "learned", name, steps),
+                                  Group(res.env, label, name, "learned"))
+            budgets.setdefault((label, name), set()).add(steps)
             g.results.append(res)
             g.seeds.append(run.get("seed"))
             continue
         kind = ("random" if res.policy == "random" else
                 "baseline" if res.policy in BASELINES.get(res.env, {}) else "policy")
-        groups.setdefault((res.env, kind, res.policy),
+        groups.setdefault((res.env, kind, res.policy, None),
                           Group(res.env, res.env, res.policy, kind, [res]))
+    for (label, _, name, steps), g in groups.items():  # one algorithm at several budgets
+        if g.kind == "learned" and len(budgets[label, name]) > 1 and steps:
+            g.policy = f"{name} @{_budget(steps)}"
     for g in (g for g in groups.values() if g.kind == "learned"):  # runs by seed
         order = sorted(range(len(g.seeds)), key=lambda i: (g.seeds[i] is None, g.seeds[i]))
         g.results, g.seeds = [g.results[i] for i in order], [g.seeds[i] for i in order]
