@@ -214,7 +214,19 @@ def test_benchmark_over_training_seeds(two_runs, tmp_path, capsys):
     assert f"| {best['policy']} | baseline | 2 evaluation episodes |" in md
     assert "scipy.stats.bootstrap" in md
     assert (out / "performance_profiles.png").stat().st_size > 5000
+    assert (out / "learning_curves.png").stat().st_size > 5000
     assert "# Benchmark over training seeds" in capsys.readouterr().out
+
+
+def test_learning_curves_take_the_iqm_of_the_runs_at_each_evaluation():
+    from aecom_gym.baselines.curves import aggregate
+
+    short = (np.array([10.0, 20.0]), np.array([1.0, 2.0]))
+    longer = [(np.array([10.0, 20.0, 30.0]), np.array([v, v + 1, v + 2])) for v in (3.0, 5.0)]
+    t, centre, low, high = aggregate([short, *longer])
+    assert t.tolist() == [10.0, 20.0, 30.0]
+    assert centre.tolist() == pytest.approx([3.0, 4.0, 6.0])  # 30: the two longer runs only
+    assert low.tolist() == [1.0, 2.0, 5.0] and high.tolist() == [5.0, 6.0, 7.0]
 
 
 def test_runs_option_errors(tmp_path, capsys):

@@ -10,12 +10,13 @@ policy and env: mean +- std return, the task metric, slack time and control cost
 ``benchmark.md``, ``benchmark.csv`` and ``benchmark.png`` into ``--out``.
 
 ``--runs`` takes train.py run folders (or folders holding them) as training seeds: the runs of
-one (env ID, algorithm) and their env's baselines play the same episodes, and ``seeds.md``,
-``seeds.csv`` and ``performance_profiles.png`` give per (env ID, policy) the IQM of the
-return, task metric and slack time with 95 % bootstrap intervals (over the training seeds for
-a learned algorithm, over the evaluation episodes for a baseline) and the probability of
-improvement over the best baseline (``aecom_gym.baselines.seeds``; the statistics,
-``aecom_gym.baselines.statistics``, use scipy's bootstrap).
+one (env ID, algorithm) and their env's baselines play the same episodes, and ``seeds.md`` and
+``seeds.csv`` give per (env ID, policy) the IQM of the return, task metric and slack time with
+95 % bootstrap intervals (over the training seeds for a learned algorithm, over the evaluation
+episodes for a baseline) and the probability of improvement over the best baseline
+(``aecom_gym.baselines.seeds``); ``performance_profiles.png`` the runs' normalised returns and
+``learning_curves.png`` their evaluation curves (``aecom_gym.baselines.curves``). The
+statistics (``aecom_gym.baselines.statistics``) use scipy's bootstrap.
 """
 
 from __future__ import annotations
@@ -201,9 +202,10 @@ def compare_run(run_dir: Path, episodes: int = 10, seed: int = 1000) -> str:
     return write_outputs(results, Path(run_dir) / "comparison")
 
 
-def load_runs(paths) -> dict:
-    """The finished train.py runs among ``paths`` (run folders, or folders holding them) as
-    ``LearnedPolicy`` by run name; unfinished ones are left out with a note on stderr.
+def load_runs(paths) -> tuple[dict, dict]:
+    """The finished train.py runs among ``paths`` (run folders, or folders holding them):
+    ``(LearnedPolicy by run name, run folder by run name)``; unfinished ones are left out with
+    a note on stderr.
 
     Raises:
         ValueError: a path that holds no run, no finished run, or two runs of one name.
@@ -223,7 +225,7 @@ def load_runs(paths) -> dict:
         runs[policy.name], where[policy.name] = policy, run_dir
     if not runs:
         raise ValueError("--runs: no finished run among " + " ".join(map(str, paths)))
-    return runs
+    return runs, where
 
 
 def _eval_kwargs(policy) -> dict:
@@ -257,7 +259,7 @@ def main(argv=None) -> None:
     try:
         for path in args.policies:
             learned.append(LearnedPolicy(path))
-        runs = load_runs(args.runs) if args.runs else {}
+        runs, folders = load_runs(args.runs) if args.runs else ({}, {})
     except (FileNotFoundError, ValueError) as err:
         p.error(str(err))
     if runs:  # the envs of the runs only
@@ -293,6 +295,10 @@ def main(argv=None) -> None:
                 for name, lp in runs.items()}
         labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
         print(write_seeds(results, meta, args.out, labels, args.seed))
+        from aecom_gym.baselines.curves import plot_curves
+
+        plot_curves({name: m | {"env": runs[name].env_id, "run_dir": folders[name]}
+                     for name, m in meta.items()}, args.out / "learning_curves.png")
 
 
 if __name__ == "__main__":
