@@ -19,9 +19,42 @@ def add_markers(scene: mujoco.MjvScene, markers) -> None:
         scene.ngeom += 1
 
 
+# the view of ``follow_camera``: from the robot's right front, a little above it, near enough
+# that the arm's bend shows (at the model's 45 degree fovy the frame is ~0.65 m tall there)
+FOLLOW_DISTANCE = 0.8  # m from the point looked at
+FOLLOW_AZIMUTH = 110.0  # deg, about world z from +x: looking towards +y, a little from the front
+FOLLOW_ELEVATION = -20.0  # deg, looking down
+FOLLOW_BELOW = 0.17  # m, the point looked at under the UAV's centre: about the arm's lower half
+FOLLOW_SLACK = 0.03  # m the UAV moves before the camera follows it
+
+
+def follow_camera(model: mujoco.MjModel, data: mujoco.MjData,
+                  previous: np.ndarray | None = None) -> mujoco.MjvCamera:
+    """A free camera that follows the UAV (its position only, as a ``trackcom`` camera does):
+    it looks from ``FOLLOW_DISTANCE`` at the point ``FOLLOW_BELOW`` under the UAV's centre, so
+    the UAV, the whole arm and the targets round the tip are in view wherever the robot flies.
+    Given the ``previous`` frame's look-at point, it keeps it while the UAV stays within
+    ``FOLLOW_SLACK`` of it: the ground stands still while the robot hovers (and GIFs stay
+    small), and the camera trails the UAV by that much in flight."""
+    lookat = data.xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "uav")].copy()
+    lookat[2] -= FOLLOW_BELOW
+    if previous is not None:
+        gap = np.linalg.norm(lookat - previous)
+        lookat = previous + max(0.0, 1.0 - FOLLOW_SLACK / max(gap, 1e-12)) * (lookat - previous)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = lookat
+    cam.distance, cam.azimuth, cam.elevation = FOLLOW_DISTANCE, FOLLOW_AZIMUTH, FOLLOW_ELEVATION
+    return cam
+
+
 def frame(renderer: mujoco.Renderer, data: mujoco.MjData, markers) -> np.ndarray:
-    """An (H, W, 3) uint8 frame from the model's ``track`` camera, with the markers."""
-    renderer.update_scene(data, camera="track")
+    """An (H, W, 3) uint8 frame from ``follow_camera``, with the markers. The renderer keeps the
+    camera's look-at point from frame to frame (``data.time`` 0, a reset, starts afresh)."""
+    previous = getattr(renderer, "_aecom_lookat", None)
+    cam = follow_camera(renderer.model, data, None if data.time == 0 else previous)
+    renderer._aecom_lookat = np.array(cam.lookat)
+    renderer.update_scene(data, camera=cam)
     add_markers(renderer.scene, markers)
     return renderer.render()
 

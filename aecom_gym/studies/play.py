@@ -102,9 +102,15 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
     if path.suffix == ".gif":
         from PIL import Image
 
-        images = [Image.fromarray(f) for f in frames]
-        palette = images[len(images) // 2].quantize(colors=128)
-        images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
+        # one palette for all frames, from 5 of them: the fast octree keeps the small saturated
+        # targets and robot parts (median cut spends its colours on the floor's shades) and
+        # gives smaller files
+        sample = np.concatenate([frames[i] for i in np.linspace(0, len(frames) - 1, 5).round()
+                                 .astype(int)], axis=0)
+        palette = Image.fromarray(sample).quantize(colors=128,
+                                                   method=Image.Quantize.FASTOCTREE)
+        images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
+                  for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], loop=0,
                        duration=round(1000 / fps), optimize=True)
         return

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The README's GIFs, docs/media/<task>.gif: per task the best baseline of docs/results.md and,
 # for the tasks given a trained run, the learned policy beside it; the comparison's first seed
-# (1000), the whole episode in 4 s at 10 fps, 160x200 px a panel.
+# (1000), the whole episode in ~4 s at 10 fps; a panel 480 px wide and 360 px tall (--size
+# 360x480, HEIGHTxWIDTH), so a GIF is 480x360 px (960x360 px with a learned panel), seen from the
+# camera that follows the robot (aecom_gym.envs.render.follow_camera).
 #
-#   MUJOCO_GL=egl bash docs/media/gifs.sh [TASK=RUN ...]   # e.g. hover-bend=runs/hover-bend_ppo_s0
+#   MUJOCO_GL=egl bash docs/media/gifs.sh [TASK=RUN ...]   # e.g. hover-bend=runs/bench/hover-bend_ppo_s0
 #
 # TASK=RUN pairs name the learned policies; with any given, only those tasks are redrawn
 # (TASK= with no run: that task's baseline alone).
@@ -21,5 +23,5 @@ for task in "${tasks[@]}"; do
   [[ -n "${RUN[$task]:-}" ]] && policy=(--policy "${RUN[$task]}")
   "${PYTHON:-python}" -m aecom_gym.studies.play --env "AeCoM/$task-v0" --baseline "${BEST[$task]}" \
     "${policy[@]}" --video "docs/media/$task.gif" --seed 1000 --fps 10 \
-    --speed "${SPEED[$task]}" --size 160x200
+    --speed "${SPEED[$task]}" --size 360x480
 done
