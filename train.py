@@ -5,6 +5,7 @@
     python train.py --env AeCoM/circle-trace-v0 --algo sac --timesteps 50000 --seed 1
     python train.py --env AeCoM/hover-bend-v0 --env-kwargs action_mode=rotors sensor_noise=False
     python train.py --resume runs/hover-bend_ppo_s0                 # continue a run
+    python train.py --env AeCoM/aerial-grasp-v0 --bc aecom/aerial-grasp/grasp-fsm-v0  # BC, then PPO
 
 Hyperparameters come from ``aecom_gym/baselines/hyperparams/<algo>.yml``, keyed by env ID. A
 run folder holds ``model.zip``, ``vecnormalize.pkl`` (observation normalisation),
@@ -71,6 +72,10 @@ def parse_args(argv):
                    help="torch's threads (1: fastest for these small networks)")
     p.add_argument("--vec", choices=("native", "dummy"), default="native",
                    help="training envs: the native threaded vector env or SB3's DummyVecEnv")
+    p.add_argument("--bc", metavar="DATASET",
+                   help="a Minari dataset ID: fit a new PPO run to its demonstrations first "
+                        "(python -m baselines.record makes one)")
+    p.add_argument("--bc-epochs", type=int, default=30, help="passes of that fit")
     args = p.parse_args(argv)
     if args.resume is None:
         if args.env is None:
@@ -84,7 +89,12 @@ def parse_args(argv):
         args.hyperparams = parse_key_values(args.hyperparams, "--hyperparams")
     except ValueError as err:
         p.error(str(err))
-    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads"):
+    if args.bc and args.resume is not None:
+        p.error("--bc starts a new run: not with --resume")
+    if args.bc and args.algo != "ppo":
+        p.error(f"--bc fits PPO's actor-critic: not with --algo {args.algo}")
+    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads",
+                 "bc_epochs"):
         value = getattr(args, name)
         if value is not None and value <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive, got {value}")
@@ -106,7 +116,8 @@ def config_from_args(args, command: str) -> TrainConfig:
                        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                        compare_episodes=args.compare_episodes, progress=not args.no_progress,
                        vec=args.vec, video=not args.no_video, command=command,
-                       torch_threads=args.torch_threads)
+                       torch_threads=args.torch_threads, bc_dataset=args.bc,
+                       bc_epochs=args.bc_epochs)
 
 
 def main(argv=None) -> int:

@@ -65,6 +65,9 @@ class TrainConfig:
         vec: ``native`` (the threaded vector env) or ``dummy`` (SB3's DummyVecEnv).
         video: write ``eval.mp4`` at the end.
         command: the command line recorded in ``config.json``.
+        bc_dataset: a Minari dataset ID: a new PPO run is first fitted to its demonstrations
+            (``aecom_gym.baselines.imitation``).
+        bc_epochs: passes over the demonstrations of that fit.
         torch_threads: torch's intra-op threads. 1 by default: for these small MLPs a second
             thread costs about as much in synchronisation as it computes (PPO on hover-bend, 4
             envs, 5 alternating pairs on the 2-core VM: median 999 env steps/s with 1 thread,
@@ -89,6 +92,8 @@ class TrainConfig:
     video: bool = True
     command: str = ""
     torch_threads: int = 1
+    bc_dataset: str | None = None
+    bc_epochs: int = 30
 
 
 @dataclass(frozen=True)
@@ -365,6 +370,10 @@ def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
         venv = VecNormalize(venv, gamma=config["hyperparams"].get("gamma", 0.99), **norm)
         model = build_model(config, venv, run_dir)
         rows = []
+        if cfg.bc_dataset:
+            from aecom_gym.baselines.imitation import clone_into
+
+            clone_into(model, venv, config, cfg.bc_dataset, cfg.bc_epochs)
     eval_venv = VecNormalize(eval_venv, training=False, norm_obs=norm.get("norm_obs", True),
                              norm_reward=False)
     created = not run_dir.exists()
