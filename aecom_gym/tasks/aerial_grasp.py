@@ -24,8 +24,8 @@ REWARDS = ("dense", "staged")
 # tips reach 13 mm below it, so they stay off the table), and approaches from 5 cm above it
 STAGED_GRASP_Z = 0.004  # m
 STAGED_APPROACH_Z = 0.05  # m
-STAGED_XY_SCALE = 0.01  # m: horizontal error at which the goal is half-way down
-STAGED_REACH_SCALE = 0.15  # m: the broad reach term is 0.24 at 3.7 cm, 0.5 at 8 cm
+STAGED_XY_SCALE = 0.01  # m: at this horizontal error the goal is still 76 % (tanh 1) of the way up
+STAGED_REACH_SCALE = 0.15  # m: the broad reach term is 0.76 at 3.7 cm from the goal, 0.5 at 8.2 cm
 STAGED_ALIGN_SCALE = 0.02  # m: the align and close terms fall to 1/e here
 FINGER_OPEN = 0.025  # m, the finger joint's (and the gripper actuator's) upper limit
 
