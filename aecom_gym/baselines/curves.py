@@ -69,6 +69,7 @@ def plot_curves(runs: dict[str, dict], path: Path) -> Path | None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     fig, axes = plt.subplots(1, len(lines), figsize=(4.2 * len(lines), 3.2), squeeze=False)
     for ax, (env, by_name) in zip(axes[0], lines.items(), strict=True):
@@ -77,6 +78,7 @@ def plot_curves(runs: dict[str, dict], path: Path) -> Path | None:
             ax.plot(t, centre, label=f"{name} ({len(curves)} runs)")
             ax.fill_between(t, low, high, alpha=0.2)
         ax.set_title(env.removeprefix("AeCoM/"))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1e3:g}k"))
         ax.set_xlabel("env steps")
         ax.set_ylabel("evaluation return (IQM, band: min-max)")
         ax.legend(fontsize=7)
