@@ -215,6 +215,7 @@ def test_benchmark_over_training_seeds(two_runs, tmp_path, capsys):
     assert "scipy.stats.bootstrap" in md
     assert (out / "performance_profiles.png").stat().st_size > 5000
     assert (out / "learning_curves.png").stat().st_size > 5000
+    assert "## Training runs" in md and "| hover-bend_ppo_s1 | 1024 |" in md
     assert "# Benchmark over training seeds" in capsys.readouterr().out
 
 

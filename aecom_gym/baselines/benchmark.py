@@ -291,7 +291,8 @@ def main(argv=None) -> None:
 
         meta = {name: {"algo": lp.algo, "seed": lp.config.get("seed"),
                        "env_kwargs": lp.config.get("env_kwargs") or {},
-                       "timesteps": lp.config.get("timesteps")}
+                       "timesteps": lp.config.get("timesteps"),
+                       "throughput": lp.config.get("throughput", [])}
                 for name, lp in runs.items()}
         labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
         print(write_seeds(results, meta, args.out, labels, args.seed))

@@ -255,6 +255,21 @@ def markdown(rows: list[dict]) -> str:
     return "\n\n".join(parts)
 
 
+def training_table(runs: dict[str, dict]) -> str:
+    """Each run's budget and training wall time (``config.json``'s ``throughput``, summed over
+    the sessions that trained it: a resumed run has several)."""
+    lines = ["## Training runs", "", "| run | budget (env steps) | training wall time | "
+             "env steps/s |", "|---|---|---|---|"]
+    for name, run in sorted(runs.items()):
+        sessions = run.get("throughput") or []
+        wall = sum(t["wall_s"] for t in sessions)
+        steps = sum(t["env_steps"] for t in sessions)
+        rate = f"{steps / wall:.0f}" if wall > 0 else "-"
+        lines.append(f"| {name} | {run.get('timesteps') or '-'} | "
+                     f"{wall / 60:.1f} min | {rate} |" if sessions else f"| {name} | - | - | - |")
+    return "\n".join(lines)
+
+
 NOTES = """\
 - IQM: the interquartile mean, the mean of the middle 50 % of the values (Agarwal et al.,
   *Deep RL at the Edge of the Statistical Precipice*, NeurIPS 2021).
@@ -294,7 +309,7 @@ def write_seeds(results: list, runs: dict[str, dict], out: Path, metrics: dict[s
     algos = ", ".join(dict.fromkeys(g.policy for g in groups if g.kind == "learned"))
     text = (f"# Benchmark over training seeds\n\n{len(runs)} runs ({algos}); every policy on "
             f"the same {episodes} evaluation episodes{seeds}.\n\n"
-            f"{NOTES.format(library=LIBRARY)}\n\n{markdown(rows)}\n")
+            f"{NOTES.format(library=LIBRARY)}\n\n{markdown(rows)}\n\n{training_table(runs)}\n")
     write_report(out, "seeds", text, rows, FIELDS)
     plot_profiles(profiles, out / "performance_profiles.png",
                   xlabel="(return - random) / (best baseline - random)")
