@@ -235,3 +235,17 @@ def test_runs_option_errors(tmp_path, capsys):
         benchmark.main(["--runs", str(tmp_path), "--out", str(tmp_path / "out")])
     assert exc.value.code == 2
     assert "neither a train.py run folder" in capsys.readouterr().err
+
+
+def test_runs_of_one_name_in_two_sweeps_are_told_apart_by_their_folder(two_runs, tmp_path):
+    import shutil
+
+    copy = tmp_path / "budget-1m" / "hover-bend_ppo_s0"
+    shutil.copytree(two_runs / "hover-bend_ppo_s0", copy)
+    runs, folders = benchmark.load_runs([two_runs / "hover-bend_ppo_s0", copy])
+    assert sorted(runs) == ["hover-bend_ppo_s0", "hover-bend_ppo_s0 (budget-1m)"]
+    assert folders["hover-bend_ppo_s0 (budget-1m)"] == copy.resolve()
+    again = tmp_path / "other" / "budget-1m" / "hover-bend_ppo_s0"  # a folder of that name too
+    shutil.copytree(copy, again)
+    with pytest.raises(ValueError, match="two runs named hover-bend_ppo_s0 \\(budget-1m\\)"):
+        benchmark.load_runs([two_runs / "hover-bend_ppo_s0", copy, again])

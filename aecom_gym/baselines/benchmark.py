@@ -208,7 +208,9 @@ def load_runs(paths) -> tuple[dict, dict]:
     a note on stderr.
 
     Raises:
-        ValueError: a path that holds no run, no finished run, or two runs of one name.
+        ValueError: a path that holds no run, no finished run, or two runs of one name in
+            folders of one name (runs of one name in differently named folders are told
+            apart by the folder: ``hover-bend_ppo_s0 (budget-1m)``).
     """
     from aecom_gym.baselines.seeds import find_runs
     from aecom_gym.deployment.policy import LearnedPolicy
@@ -219,6 +221,8 @@ def load_runs(paths) -> tuple[dict, dict]:
     runs, where = {}, {}
     for run_dir in finished:
         policy = LearnedPolicy(run_dir)
+        if policy.name in runs:  # the same run name in two sweeps (a budget curve's folders)
+            policy.name = f"{policy.name} ({run_dir.parent.name})"
         if policy.name in runs:
             raise ValueError(f"--runs: two runs named {policy.name}: {where[policy.name]} and "
                              f"{run_dir}")
