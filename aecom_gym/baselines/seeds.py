@@ -21,6 +21,7 @@ import numpy as np
 
 from aecom_gym.baselines.statistics import (
     LIBRARY,
+    format_interval,
     improvement_interval,
     iqm_interval,
     normalise,
@@ -216,12 +217,7 @@ def across_envs(profiles: dict[str, dict[str, np.ndarray]]) -> list[dict]:
 
 
 def _cell(r: dict, key: str, spec: str) -> str:
-    value, low, high = r[f"{key}_iqm"], r[f"{key}_ci_low"], r[f"{key}_ci_high"]
-    if value == "":
-        return "-"
-    if np.isnan(low):
-        return f"{value:{spec}} (no interval)"
-    return f"{value:{spec}} [{low:{spec}}, {high:{spec}}]"
+    return format_interval(r[f"{key}_iqm"], r[f"{key}_ci_low"], r[f"{key}_ci_high"], spec)
 
 
 def markdown(rows: list[dict]) -> str:

@@ -176,6 +176,16 @@ def plot_profiles(profiles: dict[str, dict[str, np.ndarray]], path: Path,
     plt.close(fig)
 
 
+def format_interval(value, low, high, spec: str = ".1f", alone: str = " (no interval)") -> str:
+    """``value [low, high]`` in format ``spec``; ``-`` for no value (``""``), and the value with
+    ``alone`` where it has no interval (``low`` nan)."""
+    if value == "":
+        return "-"
+    if np.isnan(low):
+        return f"{value:{spec}}{alone}"
+    return f"{value:{spec}} [{low:{spec}}, {high:{spec}}]"
+
+
 def write_report(out: Path, stem: str, text: str, rows: list[dict], fields) -> None:
     """``<stem>.md`` (``text``) and ``<stem>.csv`` (``rows`` with the columns ``fields``) in
     ``out``: the files of a report over seeds."""

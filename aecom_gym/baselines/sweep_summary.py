@@ -14,9 +14,8 @@ import csv
 import json
 from pathlib import Path
 
-import numpy as np
-
 from aecom_gym.baselines.statistics import (  # noqa: F401 (iqm: re-exported)
+    format_interval,
     iqm,
     iqm_interval,
     write_report,
@@ -86,11 +85,7 @@ def summarize(runs: list[dict]) -> list[dict]:
 
 
 def _interval(value, low, high) -> str:
-    if value == "":
-        return "-"
-    if np.isnan(low):
-        return f"{value:.1f}"
-    return f"{value:.1f} [{low:.1f}, {high:.1f}]"
+    return format_interval(value, low, high, alone="")
 
 
 def markdown(rows: list[dict]) -> str:
