@@ -8,7 +8,6 @@ import pytest
 import aecom_gym  # noqa: F401
 from aecom_gym.baselines import make_baseline
 from aecom_gym.tasks.aerial_grasp import (
-    FINGER_OPEN,
     STAGED_APPROACH_Z,
     STAGED_GRASP_Z,
     staged_reward,
@@ -17,7 +16,7 @@ from aecom_gym.tasks.aerial_grasp import (
 CUBE = np.array([[0.1, -0.05, 0.515]])
 
 
-def terms_at(grasp, opening=FINGER_OPEN, grasped=False, lifted=0.0):
+def terms_at(grasp, opening=1.0, grasped=False, lifted=0.0):
     return {k: float(v[0]) for k, v in staged_reward(
         np.asarray(grasp, float).reshape(1, 3), CUBE, np.array([opening]),
         np.array([grasped]), np.array([lifted])).items()}
@@ -43,7 +42,7 @@ def test_the_goal_sits_above_the_cube_until_the_grasp_point_is_over_it():
 def test_grasp_and_lift_only_while_grasped():
     at = CUBE[0] + [0, 0, STAGED_GRASP_Z]
     assert terms_at(at, grasped=False, lifted=1.0)["lift"] == 0.0
-    held = terms_at(at, opening=0.01, grasped=True, lifted=0.5)
+    held = terms_at(at, opening=0.4, grasped=True, lifted=0.5)
     assert held["grasp"] == 2.0 and held["lift"] == pytest.approx(1.0)
     # reach is a gradient from anywhere in the +-0.5 m set-point range
     assert 0.0 < terms_at(CUBE[0] + [0.5, 0.5, 0.5])["reach"] < 0.05

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aecom_gym.baselines.seeds import split_kwargs
+from aecom_gym.baselines.seeds import learned_name, split_kwargs
 from aecom_gym.baselines.statistics import iqm
 
 
@@ -41,7 +41,7 @@ def curve_lines(runs: dict[str, dict]) -> dict[str, dict[str, list[tuple]]]:
         kwargs, training = split_kwargs(run.get("env_kwargs"))
         if kwargs:  # a variant of the env: not on the env's panel
             continue
-        name = " ".join([run["algo"], *(f"{k}={v}" for k, v in training.items())])
+        name = learned_name(run["algo"], training)
         curve = read_curve(run["run_dir"])
         if len(curve[0]):
             out.setdefault(run["env"], {}).setdefault(name, []).append(curve)

@@ -52,6 +52,11 @@ def split_kwargs(env_kwargs: dict | None) -> tuple[dict, dict]:
     return kwargs, training
 
 
+def learned_name(algo: str, training: dict) -> str:
+    """A learned row's name: the algorithm and its training-only kwargs (``ppo reward=staged``)."""
+    return " ".join([algo, *(f"{k}={v}" for k, v in training.items())])
+
+
 def _budget(steps) -> str:
     return f"{steps / 1e6:g}M" if steps >= 1_000_000 else f"{steps / 1e3:g}k"
 
@@ -124,7 +129,7 @@ def group(results: list, runs: dict[str, dict]) -> list[Group]:
         if run is not None:
             kwargs, training = split_kwargs(run.get("env_kwargs"))
             label = res.env + (f" {json.dumps(kwargs, sort_keys=True)}" if kwargs else "")
-            name = " ".join([run["algo"], *(f"{k}={v}" for k, v in training.items())])
+            name = learned_name(run["algo"], training)
             steps = run.get("timesteps")
             g = groups.setdefault((label, "learned", name, steps),
                                   Group(res.env, label, name, "learned"))

@@ -27,7 +27,6 @@ STAGED_APPROACH_Z = 0.05  # m
 STAGED_XY_SCALE = 0.01  # m: at this horizontal error the goal is still 76 % (tanh 1) of the way up
 STAGED_REACH_SCALE = 0.15  # m: the broad reach term is 0.76 at 3.7 cm from the goal, 0.5 at 8.2 cm
 STAGED_ALIGN_SCALE = 0.02  # m: the align and close terms fall to 1/e here
-FINGER_OPEN = 0.025  # m, the finger joint's (and the gripper actuator's) upper limit
 
 
 @functools.lru_cache(maxsize=1)
@@ -52,6 +51,12 @@ def _grasp_model() -> mujoco.MjModel:
         key.qpos = np.concatenate([key.qpos, [0.0, 0.0, TABLE_HEIGHT + OBJECT_HALF, 1, 0, 0, 0]])
         key.qvel = np.concatenate([key.qvel, np.zeros(6)])
     return spec.compile()
+
+
+@functools.lru_cache(maxsize=1)
+def _finger_open() -> float:
+    """m, the fingers' full opening: the finger joint's upper limit in the model."""
+    return float(_grasp_model().joint("finger_left").range[1])
 
 
 @dataclass
@@ -133,13 +138,14 @@ class AerialGraspTask(Task):
         lifted = grasped & (height >= self.lift_height)
         st.held_time = np.where(lifted, st.held_time + self.ctx.dt, 0.0)
         st.succeeded |= lifted & (st.held_time >= self.hold_time - 1e-9)
+        lift = np.clip(height / self.lift_height, 0.0, 1.0)
         if self.reward_kind == "staged":
-            return staged_reward(view.grasp_position, obj, view.finger_opening, grasped,
-                                 np.clip(height / self.lift_height, 0.0, 1.0))
+            return staged_reward(view.grasp_position, obj, view.finger_opening / _finger_open(),
+                                 grasped, lift)
         return {
             "reach": np.exp(-dist2 / REACH_SCALE**2),
             "grasp": GRASP_REWARD * grasped,
-            "lift": np.where(grasped, np.clip(height / self.lift_height, 0.0, 1.0), 0.0),
+            "lift": np.where(grasped, lift, 0.0),
         }
 
     def info(self, view) -> dict[str, np.ndarray]:
@@ -171,14 +177,15 @@ def staged_reward(grasp: np.ndarray, obj: np.ndarray, opening: np.ndarray, grasp
 
     Args:
         grasp: (N, 3) m, the grasp point. obj: (N, 3) m, the cube's centre.
-        opening: (N,) m, the finger opening. grasped: (N,) both fingers on the cube.
+        opening: (N,) the finger opening over its range (0 closed, 1 open).
+        grasped: (N,) both fingers on the cube.
         lifted: (N,) the cube's height over the lift height, clipped to [0, 1].
     """
     gap = obj - grasp
     xy = np.hypot(gap[:, 0], gap[:, 1])
     goal_z = STAGED_GRASP_Z + STAGED_APPROACH_Z * np.tanh(xy / STAGED_XY_SCALE)
     d = np.sqrt(xy * xy + (gap[:, 2] + goal_z) ** 2)
-    o = np.clip(opening / FINGER_OPEN, 0.0, 1.0)
+    o = np.clip(opening, 0.0, 1.0)
     near = np.exp(-(d / STAGED_ALIGN_SCALE) ** 2)
     return {"reach": 1.0 - np.tanh(d / STAGED_REACH_SCALE), "align": o * near,
             "close": (1.0 - o) * near, "grasp": 2.0 * grasped, "lift": 2.0 * grasped * lifted}
