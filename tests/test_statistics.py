@@ -173,6 +173,37 @@ def test_reward_shaped_runs_join_the_baselines_and_budgets_get_their_own_rows(tm
     assert rows[(HB, "ppo @300k")]["seeds"] == "0 1" and rows[(HB, "ppo @1M")]["seeds"] == "2"
 
 
+def test_budget_curve_points_are_the_iqm_over_each_budgets_runs(tmp_path):
+    """Runs of one algorithm at three budgets give a budget curve: a table row and a plotted
+    point per budget, each the IQM over that budget's runs with its interval, normalised by
+    the env's random policy and best baseline; an algorithm at one budget gives none."""
+    from aecom_gym.baselines import seeds
+
+    results = [_result("random", HB, [0.0, 0.0]), _result("smc+tension", HB, [100.0, 100.0])]
+    runs = {}
+    for steps, rets in ((300_000, (40.0, 50.0, 60.0)), (1_000_000, (70.0, 75.0, 95.0)),
+                        (3_000_000, (80.0, 90.0, 99.0))):
+        for s, ret in enumerate(rets):
+            name = f"hb_s{s}_{steps}"
+            results.append(_result(name, HB, [ret - 1.0, ret + 1.0]))
+            runs[name] = {"algo": "ppo", "seed": s, "env_kwargs": {}, "timesteps": steps}
+    results.append(_result("sac_s0", HB, [30.0, 30.0]))
+    runs["sac_s0"] = {"algo": "sac", "seed": 0, "env_kwargs": {}, "timesteps": 100_000}
+    labels = {env: label for env, (_, _, label) in benchmark.TASK_METRICS.items()}
+    md = seeds.write_seeds(results, runs, tmp_path, labels)
+    points = seeds.budget_points(seeds.group(results, runs))
+    assert list(points) == [HB] and list(points[HB]) == ["ppo"]  # SAC: one budget, no curve
+    assert [g.steps for g in points[HB]["ppo"]] == [300_000, 1_000_000, 3_000_000]
+    section = md[md.index("## Budget curve"):md.index("## Training runs")]
+    rows = [line for line in section.splitlines() if line.startswith("| hover-bend")]
+    assert len(rows) == 3
+    low, high = st.iqm_interval(np.array([40.0, 50.0, 60.0]))[1:]
+    assert f"| 300,000 | 0 1 2 | 50.0 [{low:.1f}, {high:.1f}] |" in rows[0]
+    # three runs: the IQM keeps all three (mean 80), over random 0 and best baseline 100
+    assert "| 80.0 [70.0, 95.0] |" in rows[1] and rows[1].endswith("| 0.80 [0.70, 0.95] |")
+    assert (tmp_path / "budget_curve.png").stat().st_size > 10_000
+
+
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")

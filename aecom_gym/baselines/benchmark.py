@@ -15,7 +15,9 @@ one (env ID, algorithm) and their env's baselines play the same episodes, and ``
 95 % bootstrap intervals (over the training seeds for a learned algorithm, over the evaluation
 episodes for a baseline) and the probability of improvement over the best baseline
 (``aecom_gym.baselines.seeds``); ``performance_profiles.png`` the runs' normalised returns and
-``learning_curves.png`` their evaluation curves (``aecom_gym.baselines.curves``). The
+``learning_curves.png`` their evaluation curves (``aecom_gym.baselines.curves``);
+``budget_curve.png`` and seeds.md's budget table, where one algorithm has runs at several
+budgets, the final return against the budget (``aecom_gym.baselines.budget``). The
 statistics (``aecom_gym.baselines.statistics``) use scipy's bootstrap.
 """
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aecom_gym.baselines.budget import budget_label, budget_points, budget_table, plot_budget
 from aecom_gym.baselines.statistics import (
     LIBRARY,
     format_interval,
@@ -55,10 +56,6 @@ def split_kwargs(env_kwargs: dict | None) -> tuple[dict, dict]:
 def learned_name(algo: str, training: dict) -> str:
     """A learned row's name: the algorithm and its training-only kwargs (``ppo reward=staged``)."""
     return " ".join([algo, *(f"{k}={v}" for k, v in training.items())])
-
-
-def _budget(steps) -> str:
-    return f"{steps / 1e6:g}M" if steps >= 1_000_000 else f"{steps / 1e3:g}k"
 
 
 def _is_run(path: Path) -> bool:
@@ -102,6 +99,8 @@ class Group:
     kind: str  # learned, baseline, random or policy (a --policies one)
     results: list = field(default_factory=list)
     seeds: list = field(default_factory=list)
+    algorithm: str = ""  # a learned row's algorithm name, without its budget
+    steps: int | None = None  # a learned row's training budget (env steps), if known
 
     def scores(self, attr: str) -> np.ndarray:
         """One value per training seed (the run's mean over the episodes), else per episode."""
@@ -135,8 +134,8 @@ def group(results: list, runs: dict[str, dict]) -> list[Group]:
             label = res.env + (f" {json.dumps(kwargs, sort_keys=True)}" if kwargs else "")
             name = learned_name(run["algo"], training)
             steps = run.get("timesteps")
-            g = groups.setdefault((label, "learned", name, steps),
-                                  Group(res.env, label, name, "learned"))
+            g = groups.setdefault((label, "learned", name, steps), Group(
+                res.env, label, name, "learned", algorithm=name, steps=steps))
             budgets.setdefault((label, name), set()).add(steps)
             g.results.append(res)
             g.seeds.append(run.get("seed"))
@@ -147,7 +146,7 @@ def group(results: list, runs: dict[str, dict]) -> list[Group]:
                           Group(res.env, res.env, res.policy, kind, [res]))
     for (label, _, name, steps), g in groups.items():  # one algorithm at several budgets
         if g.kind == "learned" and len(budgets[label, name]) > 1 and steps:
-            g.policy = f"{name} @{_budget(steps)}"
+            g.policy = f"{name} @{budget_label(steps)}"
     for g in (g for g in groups.values() if g.kind == "learned"):  # runs by seed
         order = sorted(range(len(g.seeds)), key=lambda i: (g.seeds[i] is None, g.seeds[i]))
         g.results, g.seeds = [g.results[i] for i in order], [g.seeds[i] for i in order]
@@ -295,7 +294,9 @@ NOTES = """\
 
 def write_seeds(results: list, runs: dict[str, dict], out: Path, metrics: dict[str, str],
                 seed: int | None = None) -> str:
-    """Write ``seeds.md``, ``seeds.csv`` and ``performance_profiles.png`` into ``out``.
+    """Write ``seeds.md``, ``seeds.csv`` and ``performance_profiles.png`` into ``out``, and
+    ``budget_curve.png`` where an algorithm has runs at several budgets
+    (``aecom_gym.baselines.budget``).
 
     Args:
         results: the benchmark's ``Result`` per (env, policy), the runs' among them.
@@ -313,10 +314,15 @@ def write_seeds(results: list, runs: dict[str, dict], out: Path, metrics: dict[s
     episodes = len(results[0].returns)
     seeds = f" (env seeds {seed} to {seed + episodes - 1})" if seed is not None else ""
     algos = ", ".join(dict.fromkeys(g.policy for g in groups if g.kind == "learned"))
+    budgets = budget_points(groups)
+    curve = f"{budget_table(budgets, refs, metrics)}\n\n" if budgets else ""
     text = (f"# Benchmark over training seeds\n\n{len(runs)} runs ({algos}); every policy on "
             f"the same {episodes} evaluation episodes{seeds}.\n\n"
-            f"{NOTES.format(library=LIBRARY)}\n\n{markdown(rows)}\n\n{training_table(runs)}\n")
+            f"{NOTES.format(library=LIBRARY)}\n\n{markdown(rows)}\n\n{curve}"
+            f"{training_table(runs)}\n")
     write_report(out, "seeds", text, rows, FIELDS)
     plot_profiles(profiles, out / "performance_profiles.png",
                   xlabel="(return - random) / (best baseline - random)")
+    if budgets:
+        plot_budget(budgets, refs, out / "budget_curve.png")
     return text
