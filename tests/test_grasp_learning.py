@@ -100,6 +100,12 @@ def test_net_fits_save_and_load(tmp_path):
         assert np.all(np.abs(back.act(o)) <= 1.0)
 
 
+def test_dagger_flags_refuse_non_positive_settings(capsys):
+    with pytest.raises(SystemExit):
+        dagger.parse_args(["--lr", "0"])
+    assert "--lr must be positive" in capsys.readouterr().err
+
+
 def test_dagger_writes_a_run_and_resumes_it(tmp_path, capsys):
     args = ["--out", str(tmp_path), "--iterations", "1", "--teacher-episodes", "1",
             "--episodes", "1", "--epochs", "2", "--eval-episodes", "1",
@@ -108,6 +114,10 @@ def test_dagger_writes_a_run_and_resumes_it(tmp_path, capsys):
     run = tmp_path / "s0"
     config = json.loads((run / "config.json").read_text())
     assert [r["iteration"] for r in config["iterations"]] == [0, 1]
+    # flags given override the shipped file; the rest are its values, recorded in the run
+    assert config["args"]["epochs"] == "2" and config["args"]["net"] == "[16]"
+    assert config["args"]["lr"] == str(dagger.HYPERPARAMS["lr"]) == "0.001"
+    assert config["args"]["step_gain"] == "0.05"
     assert config["final_eval"]["episodes"] == 1 and (run / "model.pt").is_file()
     pairs = config["iterations"][-1]["pairs"]
     assert len(np.load(run / "dagger.npz")["obs"]) == pairs

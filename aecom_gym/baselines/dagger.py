@@ -7,7 +7,8 @@ millimetres a step out of its own memory, and a clone copies the previous action
 observation) instead. Here the teacher (``aecom_gym.baselines.grasp.GraspTeacher``) is a
 function of the observation alone, and the network (``baselines.grasp_net.GraspNet``) outputs
 the set point's change on top of the previous command, so the millimetres are what it learns.
-DAgger (Ross et al., 2011) then corrects the network's own mistakes:
+DAgger (Ross et al., 2011) then corrects the network's own mistakes. The settings are
+``hyperparams/dagger.yml``'s (those the results trained with); a flag overrides one:
 
 1. iteration 0: ``--teacher-episodes`` episodes driven by the teacher, every step labelled
    with its action;
@@ -36,8 +37,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import yaml
 
 ENV_ID = "AeCoM/aerial-grasp-v0"
+#: the shipped settings (``hyperparams/dagger.yml``), the flags' defaults
+HYPERPARAMS = yaml.safe_load((Path(__file__).resolve().parent / "hyperparams" / "dagger.yml")
+                             .read_text())[ENV_ID]
 #: steps an episode runs on after its success (the hold is then shown, not relearned)
 AFTER_SUCCESS = 50
 
@@ -96,23 +101,26 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("runs/grasp-dagger"))
-    p.add_argument("--iterations", type=int, default=6, help="DAgger iterations after the first")
-    p.add_argument("--teacher-episodes", type=int, default=8)
-    p.add_argument("--episodes", type=int, default=6, help="network episodes per iteration")
-    p.add_argument("--epochs", type=int, default=30, help="fit passes after each iteration")
+    p.add_argument("--iterations", type=int, help="DAgger iterations after the first")
+    p.add_argument("--teacher-episodes", type=int)
+    p.add_argument("--episodes", type=int, help="network episodes per iteration")
+    p.add_argument("--epochs", type=int, help="fit passes after each iteration")
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--final-eval-episodes", type=int, default=20)
-    p.add_argument("--net", type=int, nargs="+", default=[256, 256], help="hidden layers")
+    p.add_argument("--net", type=int, nargs="+", help="hidden layers")
+    p.add_argument("--lr", type=float, help="the fit's Adam learning rate")
+    p.add_argument("--batch-size", type=int, help="the fit's minibatch")
     p.add_argument("--no-skip", action="store_true",
                    help="ablation: a plain MLP onto the action (no set-point skip connection)")
     p.add_argument("--score", action="store_true",
                    help="score the trained <out>/s<seed>/model.pt: --final-eval-episodes "
                         "whole episodes from seed 1000, return and success")
-    p.add_argument("--step-gain", type=float, default=0.05,
+    p.add_argument("--step-gain", type=float,
                    help="GraspTeacher's step_gain (its set-point step per step of error)")
+    p.set_defaults(**HYPERPARAMS)  # the shipped file's; a flag given overrides its entry
     args = p.parse_args(argv)
     for name in ("iterations", "teacher_episodes", "episodes", "epochs", "eval_episodes",
-                 "final_eval_episodes"):
+                 "final_eval_episodes", "lr", "batch_size", "step_gain"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive")
     if args.seed < 0:
@@ -173,7 +181,8 @@ def _iteration(it: int, args, env, teacher, net, data: dict, rng) -> dict:
         data["rewards"] = np.concatenate([data["rewards"], rewards])
         data["episode_ends"] = np.append(data["episode_ends"], len(data["obs"]))
     net.train()
-    losses = net.fit(data["obs"], data["actions"], args.epochs, seed=args.seed + it)
+    losses = net.fit(data["obs"], data["actions"], args.epochs, seed=args.seed + it,
+                     lr=args.lr, batch=args.batch_size)
     net.eval()
     successes = evaluate(net.act, args.eval_episodes)
     return {"iteration": it, "teacher_prob": prob, "rollout_successes": int(wins),
