@@ -34,6 +34,20 @@ def test_friction_separates_the_way_in_from_the_way_out(runs):
     assert with_friction.tendon_gap > without.tendon_gap + 0.05
 
 
+def test_gear_play_is_inert_while_the_ropes_stay_taut(runs):
+    """With 3 deg of gear play and a 3-step dead zone (twice the randomisation's top), the
+    tension loop keeps each rope taut, so each spool rests on one flank of its play: the
+    estimates move by well under the friction's own in/out difference."""
+    kw = {"episodes": 1, "betas_deg": (0.0,), "noise": NO_SENSOR_NOISE}
+    played = reversing.run(**kw, **reversing.CONFIGURATIONS["friction + 3x servo play"])
+    assert all(np.all(r.min_tension > 0.5) for r in played)
+    ideal, slack = reversing.summarise(runs["friction"]), reversing.summarise(played)
+    assert abs(slack.tendon_in - ideal.tendon_in) < 0.1
+    assert abs(slack.tendon_out - ideal.tendon_out) < 0.1
+    assert abs(slack.tendon_gap - ideal.tendon_gap) < 0.05
+    assert slack != ideal  # yet the play was there: the spools' path differs
+
+
 def test_bad_bend_raises():
     with pytest.raises(ValueError, match="bend_deg"):
         reversing.run(bend_deg=90.0)

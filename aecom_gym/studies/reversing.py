@@ -158,11 +158,13 @@ def run(hole_friction: float | None = None, episodes: int = 4, seed: int = 0,
 
 #: the table's configurations, label -> ``run`` keyword arguments: the model's hole friction
 #: (0.15) with ideal servos, none, and the friction with the servos at the centre of the
-#: randomisation's gear play (1 deg) and their default dead zone (1 step)
+#: randomisation's gear play (1 deg) and their default dead zone (1 step), then at twice the
+#: top of its range (3 deg, 3 steps): gear play as a factor
 CONFIGURATIONS = {
     "friction": {},
     "no friction": {"hole_friction": 0.0},
     "friction + servo play": {"servo_backlash": np.deg2rad(1.0), "dead_zone_steps": 1},
+    "friction + 3x servo play": {"servo_backlash": np.deg2rad(3.0), "dead_zone_steps": 3},
 }
 
 
