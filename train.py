@@ -12,7 +12,9 @@ run folder holds ``model.zip``, ``vecnormalize.pkl`` (observation normalisation)
 ``config.json`` (the exact config and command), ``eval.csv`` / ``eval.png`` (the evaluation
 curve), ``checkpoints/``, ``tb/`` (TensorBoard), ``comparison.md`` and ``eval.mp4`` (one
 evaluation episode of the final policy; ``--no-video`` skips it). Ctrl-C (or SIGTERM) saves the
-model and leaves the folder consistent; ``--resume`` picks it up. The machinery is
+model and leaves the folder consistent; ``--resume`` picks it up. A run killed outright
+(SIGKILL, the machine gone) resumes from its newest checkpoint (``--checkpoint-freq``). The
+machinery is
 ``aecom_gym.baselines.training`` (``run(TrainConfig(...))``), which ``python -m
 aecom_gym.baselines.sweep`` shares.
 """
@@ -64,6 +66,8 @@ def parse_args(argv):
     p.add_argument("--resume", type=Path, metavar="RUN", help="continue this run folder")
     p.add_argument("--eval-freq", type=int, default=10000, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument("--checkpoint-freq", type=int, default=50000,
+                   help="env steps between checkpoints (where a killed run resumes)")
     p.add_argument("--compare-episodes", type=int, default=10,
                    help="episodes per policy in the final comparison (0 skips it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -93,8 +97,8 @@ def parse_args(argv):
         p.error("--bc starts a new run: not with --resume")
     if args.bc and args.algo != "ppo":
         p.error(f"--bc fits PPO's actor-critic: not with --algo {args.algo}")
-    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads",
-                 "bc_epochs"):
+    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq",
+                 "torch_threads", "bc_epochs"):
         value = getattr(args, name)
         if value is not None and value <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive, got {value}")
@@ -114,6 +118,7 @@ def config_from_args(args, command: str) -> TrainConfig:
                        n_envs=args.n_envs, env_kwargs=args.env_kwargs,
                        hyperparams=args.hyperparams, out=args.out, resume=args.resume,
                        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+                       checkpoint_freq=args.checkpoint_freq,
                        compare_episodes=args.compare_episodes, progress=not args.no_progress,
                        vec=args.vec, video=not args.no_video, command=command,
                        torch_threads=args.torch_threads, bc_dataset=args.bc,

@@ -91,6 +91,41 @@ def test_ctrl_c_saves_model_and_resume_continues(tmp_path):
     assert read_config(run)["num_timesteps"] >= stopped_at + 512
 
 
+def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
+    """SIGKILL leaves no save at the end, only the start's model.zip, the checkpoints and the
+    evaluations written since: the resume loads the newest checkpoint, drops the evaluations
+    past it and records the restart, and the finished curve has each evaluation once."""
+    cmd = [sys.executable, "train.py", *FAST, "--timesteps", "200000", "--checkpoint-freq",
+           "2000", "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline, run = time.time() + 180, None
+    while time.time() < deadline and proc.poll() is None:  # until the second checkpoint
+        found = list(tmp_path.glob("*/checkpoints/model_vecnormalize_4000_steps.pkl"))
+        if found:
+            run = found[0].parents[1]
+            break
+        time.sleep(0.2)
+    assert run is not None, proc.communicate(timeout=5)[1].decode()[-2000:]
+    time.sleep(1.0)  # past the checkpoint, an evaluation or more, not yet the next checkpoint
+    proc.kill()
+    proc.wait(timeout=30)
+    killed = read_config(run)
+    assert killed["status"] == "running" and killed["num_timesteps"] == 0  # the start's save
+    newest = max(int(p.name.split("_")[1])
+                 for p in (run / "checkpoints").glob("model_*_steps.zip"))
+    assert newest >= 4000
+    assert train.main(["--resume", str(run), "--timesteps", str(newest + 2000),
+                       "--compare-episodes", "0", "--no-progress", "--no-video"]) == 0
+    cfg = read_config(run)
+    assert cfg["status"] == "finished" and cfg["num_timesteps"] >= newest + 2000
+    (restart,) = cfg["restarts"]
+    assert restart["from"] == f"model_{newest}_steps.zip" and restart["env_steps"] == newest
+    steps = [int(float(r["timesteps"])) for r in training.read_rows(run / "eval.csv")]
+    assert steps == sorted(set(steps)) and steps[0] == 1000 and steps[-1] > newest
+    with np.load(run / "evaluations.npz") as npz:
+        assert npz["timesteps"].tolist() == steps
+
+
 HB = "AeCoM/hover-bend-v0"
 
 

@@ -32,6 +32,8 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
+from aecom_gym.baselines.resume import drop_evaluations_after, latest_save
+
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: keys of a hyperparameter table that are this script's, not the algorithm's
 RUN_KEYS = ("n_timesteps", "n_envs", "normalize", "policy", "noise_type", "noise_std")
@@ -60,6 +62,8 @@ class TrainConfig:
         resume: continue this run folder.
         eval_freq: env steps between evaluations.
         eval_episodes: episodes per evaluation.
+        checkpoint_freq: env steps between checkpoints (``checkpoints/``): where a run killed
+            outright resumes (``aecom_gym.baselines.resume``).
         compare_episodes: episodes per policy in the final comparison (0 skips it).
         progress: show SB3's progress bar.
         vec: ``native`` (the threaded vector env) or ``dummy`` (SB3's DummyVecEnv).
@@ -86,6 +90,7 @@ class TrainConfig:
     resume: Path | None = None
     eval_freq: int = 10000
     eval_episodes: int = 5
+    checkpoint_freq: int = 50000
     compare_episodes: int = 10
     progress: bool = True
     vec: str = "native"
@@ -301,7 +306,7 @@ def make_callbacks(config: dict, run_dir: Path, eval_venv, rows: list[dict], t0:
             eval_cb.evaluations_timesteps = [int(t) for t in npz["timesteps"]]
             eval_cb.evaluations_results = [list(r) for r in npz["results"]]
             eval_cb.evaluations_length = [list(n) for n in npz["ep_lengths"]]
-    ckpt = CheckpointCallback(save_freq=max(50000 // n_envs, 1),
+    ckpt = CheckpointCallback(save_freq=max(config.get("checkpoint_freq", 50000) // n_envs, 1),
                               save_path=str(run_dir / "checkpoints"),
                               name_prefix="model", save_vecnormalize=True)
     return [eval_cb, ckpt]
@@ -324,6 +329,20 @@ def read_rows(path: Path) -> list[dict]:
         return []
     with path.open() as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def resume_point(run_dir: Path, config: dict) -> tuple[Path, Path, int]:
+    """The model and normalisation a resumed run loads (``aecom_gym.baselines.resume``): a
+    killed run's newest checkpoint, its evaluations past that dropped and the restart recorded
+    in ``config["restarts"]``."""
+    model_path, norm_path, steps = latest_save(run_dir, config.get("num_timesteps", 0))
+    dropped = drop_evaluations_after(run_dir, steps)
+    if model_path.name != "model.zip" or dropped:
+        config.setdefault("restarts", []).append(
+            {"from": model_path.name, "env_steps": steps, "evaluations_dropped": dropped})
+        print(f"{run_dir.name} was killed: resuming from {model_path.name} at {steps} env "
+              f"steps ({dropped} later evaluations dropped)", file=sys.stderr)
+    return model_path, norm_path, steps
 
 
 def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
@@ -350,7 +369,7 @@ def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
             "timesteps": cfg.timesteps or hp["n_timesteps"],
             "n_envs": cfg.n_envs or hp["n_envs"], "env_kwargs": cfg.env_kwargs,
             "eval_freq": cfg.eval_freq, "eval_episodes": cfg.eval_episodes,
-            "hyperparams": hp, "commands": [cfg.command],
+            "checkpoint_freq": cfg.checkpoint_freq, "hyperparams": hp, "commands": [cfg.command],
         }
         run_dir = cfg.run_dir or new_run_dir(cfg.out, cfg.env, cfg.algo, cfg.seed)
         config["name"] = run_dir.name
@@ -363,8 +382,9 @@ def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
     eval_venv = make_venv(env_id, config["eval_episodes"] if native else 1, seed + 10_000,
                           config["env_kwargs"], native=native)
     if cfg.resume:
-        venv = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv)
-        model = algo_class(config["algo"]).load(run_dir / "model.zip", env=venv, device="cpu")
+        model_path, norm_path, steps = resume_point(run_dir, config)
+        venv = VecNormalize.load(str(norm_path), venv)
+        model = algo_class(config["algo"]).load(model_path, env=venv, device="cpu")
         rows = read_rows(run_dir / "eval.csv")
     else:
         venv = VecNormalize(venv, gamma=config["hyperparams"].get("gamma", 0.99), **norm)

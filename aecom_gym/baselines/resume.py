@@ -1,0 +1,67 @@
+"""Where a run resumes: its last save, or a newer checkpoint if it was killed.
+
+A run saves ``model.zip`` and ``vecnormalize.pkl`` when it starts and when it stops, finished
+or interrupted (Ctrl-C, SIGTERM). A run killed outright (SIGKILL, the machine taken away, a
+lost Ray worker) stops without that save: its ``model.zip`` is the one from the start of its
+last session, while its checkpoints (``checkpoints/model_<steps>_steps.zip`` with
+``model_vecnormalize_<steps>_steps.pkl``, every ``checkpoint_freq`` env steps) and its
+evaluations (``eval.csv``, ``evaluations.npz``) went on.
+
+``latest_save`` picks the newest of the save and the checkpoints; ``drop_evaluations_after``
+removes the evaluations past it, which the resumed run makes again, so that the learning
+curve has each evaluation once and every one of them belongs to the resumed trajectory. A
+replay buffer (SAC, TD3) is in neither: such a run resumes with an empty buffer.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+
+_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
+
+
+def latest_save(run_dir: Path, saved_steps: int) -> tuple[Path, Path, int]:
+    """``(model, normalisation, env steps)`` to resume ``run_dir`` from: its ``model.zip`` (at
+    ``saved_steps``, ``config.json``'s ``num_timesteps``), or the checkpoint with the most
+    steps if that is more and its normalisation file is there too."""
+    best = (run_dir / "model.zip", run_dir / "vecnormalize.pkl", int(saved_steps))
+    for path in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        match = _CHECKPOINT.fullmatch(path.name)
+        norm = path.with_name(f"model_vecnormalize_{match[1]}_steps.pkl") if match else None
+        if match and int(match[1]) > best[2] and norm.is_file():
+            best = (path, norm, int(match[1]))
+    return best
+
+
+def drop_evaluations_after(run_dir: Path, steps: int) -> int:
+    """Remove the evaluations after ``steps`` env steps from ``eval.csv`` and
+    ``evaluations.npz`` (each rewritten under a temporary name, then renamed); returns how many
+    were removed."""
+    dropped = 0
+    path = run_dir / "eval.csv"
+    if path.is_file():
+        with path.open() as f:
+            reader = csv.DictReader(f)
+            fields, rows = reader.fieldnames, list(reader)
+        kept = [r for r in rows if float(r["timesteps"]) <= steps]
+        dropped = len(rows) - len(kept)
+        tmp = path.with_suffix(".tmp.csv")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(kept)
+        tmp.replace(path)
+    path = run_dir / "evaluations.npz"
+    if path.is_file():
+        with np.load(path) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        keep = arrays["timesteps"] <= steps
+        dropped = max(dropped, int((~keep).sum()))
+        tmp = path.with_name("evaluations.tmp.npz")
+        np.savez(tmp, **{k: v[keep] if len(v) == len(keep) else v for k, v in arrays.items()})
+        tmp.replace(path)
+    return dropped
