@@ -210,7 +210,7 @@ def two_runs(tmp_path_factory):
     for seed in (0, 1):
         result = training.run(training.TrainConfig(
             env=HB, seed=seed, timesteps=1024, n_envs=2, eval_freq=1024, eval_episodes=1,
-            compare_episodes=0, progress=False, video=False, out=out))
+            checkpoint_freq=512, compare_episodes=0, progress=False, video=False, out=out))
         assert result.status == "finished"
     return out
 
@@ -248,6 +248,45 @@ def test_benchmark_over_training_seeds(two_runs, tmp_path, capsys):
     assert (out / "learning_curves.png").stat().st_size > 5000
     assert "## Training runs" in md and "| hover-bend_ppo_s1 | 1024 |" in md
     assert "# Benchmark over training seeds" in capsys.readouterr().out
+
+
+def test_checkpoints_scored_as_budgets_give_the_budget_curve(two_runs, tmp_path, capsys):
+    """``--budgets 512`` scores each run's 512-step checkpoint, with the normalisation saved
+    beside it, as a run of that budget: a row per budget, the curve, and the training table
+    of the runs alone."""
+    import pickle
+
+    from aecom_gym.deployment.policy import LearnedPolicy
+
+    ckpt = two_runs / "hover-bend_ppo_s0" / "checkpoints"
+    early = LearnedPolicy(ckpt / "model_512_steps.zip")
+    assert early.name == "hover-bend_ppo_s0 @512" and early.config["seed"] == 0
+    with (ckpt / "model_vecnormalize_512_steps.pkl").open("rb") as f:
+        np.testing.assert_allclose(early._mean, pickle.load(f).obs_rms.mean, rtol=1e-6)
+    assert not np.allclose(early._mean, LearnedPolicy(two_runs / "hover-bend_ppo_s0")._mean)
+    out = tmp_path / "bench"
+    benchmark.main(["--runs", str(two_runs), "--budgets", "512", "--envs", HB,
+                    "--episodes", "2", "--out", str(out)])
+    with (out / "seeds.csv").open() as f:
+        rows = {r["policy"]: r for r in csv.DictReader(f)}
+    assert rows["ppo @512"]["seeds"] == "0 1" and rows["ppo @1.024k"]["seeds"] == "0 1"
+    md = (out / "seeds.md").read_text()
+    assert md.startswith("# Benchmark over training seeds\n\n2 runs and 2 of their checkpoints")
+    section = md[md.index("## Budget curve"):md.index("## Training runs")]
+    assert "| hover-bend-v0 | ppo | 512 | 0 1 |" in section
+    assert "| hover-bend-v0 | ppo | 1,024 | 0 1 |" in section
+    table = md[md.index("## Training runs"):]
+    assert table.count("| hover-bend_ppo_s") == 2 and "@" not in table
+    assert (out / "budget_curve.png").stat().st_size > 5000
+    for argv, message in ((["--budgets", "700"], "has no checkpoint at 700 env steps"),
+                          (["--budgets", "5000"], "has no checkpoints up to it"),
+                          (["--budgets", "0"], "--budgets must be positive")):
+        with pytest.raises(SystemExit):
+            benchmark.main(["--runs", str(two_runs), *argv, "--out", str(tmp_path / "x")])
+        assert message in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        benchmark.main(["--budgets", "512", "--out", str(tmp_path / "x")])
+    assert "--budgets scores the checkpoints of --runs" in capsys.readouterr().err
 
 
 def test_learning_curves_take_the_iqm_of_the_runs_at_each_evaluation():

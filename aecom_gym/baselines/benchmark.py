@@ -243,6 +243,7 @@ def _eval_kwargs(policy) -> dict:
 
 
 def main(argv=None) -> None:
+    from aecom_gym.baselines.budget import checkpoint_runs
     from aecom_gym.deployment.policy import LearnedPolicy
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -251,6 +252,9 @@ def main(argv=None) -> None:
     p.add_argument("--runs", nargs="*", default=[], type=Path,
                    help="train.py run folders, or folders holding them: the training seeds of "
                         "seeds.md (IQM over seeds, probability of improvement)")
+    p.add_argument("--budgets", nargs="+", type=int, default=[], metavar="STEPS",
+                   help="with --runs: also score each run's checkpoint at these env steps, as a "
+                        "run of that budget (the budget curve from one long run per seed)")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--out", type=Path, default=Path("out/benchmark"))
@@ -261,18 +265,23 @@ def main(argv=None) -> None:
         p.error(f"unknown env(s) {unknown}; allowed: {', '.join(aecom_gym.ENV_IDS)}")
     if args.episodes <= 0:
         p.error("--episodes must be positive")
+    if args.budgets and not args.runs:
+        p.error("--budgets scores the checkpoints of --runs: give --runs")
+    if any(b <= 0 for b in args.budgets):
+        p.error("--budgets must be positive env steps")
     learned = []
     try:
         for path in args.policies:
             learned.append(LearnedPolicy(path))
         runs, folders = load_runs(args.runs) if args.runs else ({}, {})
+        checkpoints = checkpoint_runs(runs, folders, args.budgets)
     except (FileNotFoundError, ValueError) as err:
         p.error(str(err))
     if runs:  # the envs of the runs only
         args.envs = [e for e in args.envs if any(lp.env_id == e for lp in runs.values())]
         if not args.envs:
             p.error("--runs: no run is of the --envs given")
-        learned += list(runs.values())
+        learned += list(runs.values()) + [policy for policy, _ in checkpoints.values()]
     results = []
     for env_id in args.envs:
         env = gym.make(env_id)
@@ -300,8 +309,10 @@ def main(argv=None) -> None:
                        "timesteps": lp.config.get("timesteps"),
                        "throughput": lp.config.get("throughput", [])}
                 for name, lp in runs.items()}
+        at = {name: meta[name.rsplit(" @", 1)[0]] | {"timesteps": steps, "checkpoint": True}
+              for name, (_, steps) in checkpoints.items()}
         labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
-        print(write_seeds(results, meta, args.out, labels, args.seed))
+        print(write_seeds(results, meta | at, args.out, labels, args.seed))
         from aecom_gym.baselines.curves import plot_curves
 
         plot_curves({name: m | {"env": runs[name].env_id, "run_dir": folders[name]}

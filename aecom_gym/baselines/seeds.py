@@ -262,10 +262,11 @@ def markdown(rows: list[dict]) -> str:
 def training_table(runs: dict[str, dict]) -> str:
     """Each run's budget and training wall time (``config.json``'s ``throughput``, summed over
     the sessions that trained it: a resumed run has several). A run without a step budget (a
-    DAgger run's is its episodes) shows the env steps it trained on."""
+    DAgger run's is its episodes) shows the env steps it trained on. A run's checkpoints
+    scored as budgets (``benchmark --budgets``) are the run's own training, not rows."""
     lines = ["## Training runs", "", "| run | budget (env steps) | training wall time | "
              "env steps/s |", "|---|---|---|---|"]
-    for name, run in sorted(runs.items()):
+    for name, run in sorted((n, r) for n, r in runs.items() if not r.get("checkpoint")):
         sessions = run.get("throughput") or []
         wall = sum(t["wall_s"] for t in sessions)
         steps = sum(t["env_steps"] for t in sessions)
@@ -316,7 +317,10 @@ def write_seeds(results: list, runs: dict[str, dict], out: Path, metrics: dict[s
     algos = ", ".join(dict.fromkeys(g.policy for g in groups if g.kind == "learned"))
     budgets = budget_points(groups)
     curve = f"{budget_table(budgets, refs, metrics)}\n\n" if budgets else ""
-    text = (f"# Benchmark over training seeds\n\n{len(runs)} runs ({algos}); every policy on "
+    n_runs = sum(not r.get("checkpoint") for r in runs.values())
+    at = len(runs) - n_runs
+    scored = f" and {at} of their checkpoints as budgets" if at else ""
+    text = (f"# Benchmark over training seeds\n\n{n_runs} runs{scored} ({algos}); every policy on "
             f"the same {episodes} evaluation episodes{seeds}.\n\n"
             f"{NOTES.format(library=LIBRARY)}\n\n{markdown(rows)}\n\n{curve}"
             f"{training_table(runs)}\n")

@@ -17,11 +17,14 @@ from __future__ import annotations
 
 import json
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
 
 ALGOS = ("ppo", "sac", "td3")
+#: a run's checkpoint, ``checkpoints/model_<env steps>_steps.zip`` (``train.py``)
+_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
 #: the exported graph's input and output (``aecom_gym.deployment.export``)
 ONNX_INPUT, ONNX_OUTPUT = "observation", "action"
 #: ``metadata_props`` keys of an exported graph
@@ -42,8 +45,10 @@ class LearnedPolicy:
 
     Args:
         path: a run folder written by ``train.py`` (``model.zip``, ``vecnormalize.pkl``,
-            ``config.json``), a bare ``.zip`` (then the algorithm is read from the file and no
-            normalisation is applied unless ``vecnormalize.pkl`` sits next to it), an
+            ``config.json``), one of its checkpoints (``checkpoints/model_<N>_steps.zip``,
+            with the normalisation saved beside it; named ``<run> @<N>``), a bare ``.zip``
+            (then the algorithm is read from the file and no normalisation is applied unless
+            ``vecnormalize.pkl`` sits next to it), an
             exported ``.onnx`` (``python -m aecom_gym.deployment.export``; onnxruntime only),
             or a DAgger run folder (``model.pt``, ``config.json``:
             ``aecom_gym.baselines.dagger``'s ``GraspNet``).
@@ -79,13 +84,21 @@ class LearnedPolicy:
         zip_path = path / "model.zip" if path.is_dir() else path
         if not zip_path.is_file():
             raise FileNotFoundError(f"{zip_path} not found: is {path} a train.py run folder?")
+        stats = run / "vecnormalize.pkl"
+        checkpoint = _CHECKPOINT.fullmatch(zip_path.name) if run.name == "checkpoints" else None
+        if checkpoint:  # a run's checkpoint: the run is the folder above, stats beside it
+            run = run.parent
+            stats = zip_path.with_name(f"model_vecnormalize_{checkpoint[1]}_steps.pkl")
+            if not stats.is_file():
+                raise FileNotFoundError(f"{zip_path}: its normalisation {stats.name} is missing")
         config = run / "config.json"
         self.config = json.loads(config.read_text()) if config.is_file() else {}
         self.name = self.config.get("name", zip_path.stem)
+        if checkpoint:
+            self.name = f"{self.name} @{int(checkpoint[1]):,}"
         self.env_id = self.config.get("env")
         self.algo = self.config.get("algo") or _guess_algo(zip_path)
         self.model = _algo_class(self.algo, config).load(zip_path, device="cpu")
-        stats = run / "vecnormalize.pkl"
         if stats.is_file():
             with stats.open("rb") as f:
                 vecnorm = pickle.load(f)
