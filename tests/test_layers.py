@@ -273,3 +273,18 @@ def test_an_upward_import_or_a_cycle_would_fail():
         == "kinematics -> envs"
     assert any({"aecom_gym.kinematics.pcc", "aecom_gym.envs.hover_bend"} <= set(c)
                for c in cycles(graph))
+
+
+def test_the_kernel_cache_digest_covers_every_module_a_kernel_can_reach():
+    """The compiled kernels' cache folder is keyed to a digest of the source they can reach
+    (``aecom_gym.kernels.cache_dir``): every module of the envs' layer and below, as a kernel
+    module imports only those; what it leaves out is above the envs."""
+    from aecom_gym.kernels import digested_sources
+
+    covered = {_module_name(p) for p in digested_sources()}
+    envs = ORDER.index("envs")
+    missing = [m for m in SOURCES if ORDER.index(layer_of(m)) <= envs and m not in covered]
+    assert not missing, f"kernels can reach these, the cache digest must cover them: {missing}"
+    left_out = set(SOURCES) - covered
+    assert "aecom_gym.studies.reversing" in left_out and "aecom_gym.baselines.training" in left_out
+    assert all(ORDER.index(layer_of(m)) > envs for m in left_out)

@@ -234,6 +234,45 @@ def load_runs(paths) -> tuple[dict, dict]:
     return runs, where
 
 
+def checkpoint_runs(runs: dict, folders: dict, budgets) -> dict[str, tuple]:
+    """Each run's checkpoint at each of ``budgets`` below the run's own budget, as a run of
+    that budget: ``{name: (LearnedPolicy, env steps)}``, named ``<run> @<budget>``.
+
+    With constant hyperparameters (no schedule over the budget) a run's checkpoint at ``B``
+    is where a run trained to ``B`` with the same seed would stand, but for the last update:
+    the checkpoint falls inside a rollout, so it is at most one update (``n_steps x n_envs``
+    env steps for PPO) behind. So one long run per seed gives every point of a budget curve.
+
+    Args:
+        runs, folders: ``benchmark.load_runs``' policies and folders by run name.
+        budgets: env steps, each a multiple of the runs' ``checkpoint_freq``.
+
+    Raises:
+        ValueError: a budget above a run's own, or one it has no checkpoint at.
+    """
+    from aecom_gym.baselines.budget import budget_label
+    from aecom_gym.deployment.policy import LearnedPolicy
+
+    out = {}
+    for name, policy in runs.items():
+        total = policy.config.get("timesteps")
+        for steps in budgets:
+            if total is None or steps > total:
+                raise ValueError(f"--budgets {steps}: {name} has no checkpoints up to it "
+                                 f"(trained for {total} env steps)")
+            if steps == total:  # the run itself
+                continue
+            path = folders[name] / "checkpoints" / f"model_{steps}_steps.zip"
+            if not path.is_file():
+                every = policy.config.get("checkpoint_freq", 50000)
+                raise ValueError(f"--budgets {steps}: {name} has no checkpoint at {steps} env "
+                                 f"steps (it saves one every {every})")
+            checkpoint = LearnedPolicy(path)
+            checkpoint.name = f"{name} @{budget_label(steps)}"
+            out[checkpoint.name] = (checkpoint, steps)
+    return out
+
+
 def _eval_kwargs(policy) -> dict:
     """The env kwargs a learned policy plays with: its training's, less those that only
     shaped the reward (``seeds.TRAINING_KWARGS``)."""
@@ -243,7 +282,6 @@ def _eval_kwargs(policy) -> dict:
 
 
 def main(argv=None) -> None:
-    from aecom_gym.baselines.budget import checkpoint_runs
     from aecom_gym.deployment.policy import LearnedPolicy
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -16,9 +16,12 @@ Settings, and why:
 - ``cache=True``: a new process loads the compiled code instead of compiling it again
   (``python -m aecom_gym.bench --against REV`` reports both first-use costs). The cache lives
   in ``~/.cache/aecom_gym/numba/<digest>`` (``$XDG_CACHE_HOME`` if set; under
-  ``$NUMBA_CACHE_DIR`` if that is set), where the digest covers the source of the whole
-  package: numba checks only the file of the function it caches, so a kernel would otherwise
-  keep running stale code after an edit to a helper it calls from another file.
+  ``$NUMBA_CACHE_DIR`` if that is set), where the digest covers the source of every module a
+  kernel can reach: numba checks only the file of the function it caches, so a kernel would
+  otherwise keep running stale code after an edit to a helper or a constant in another file.
+  The parts above the envs (``ABOVE_KERNELS``: baselines, deployment, hardware, studies, the
+  adapters and the CLI aliases) are left out, as no kernel module may import them
+  (``tests/test_layers.py``), so editing a study does not recompile the simulator.
 - ``error_model="numpy"``: a division by zero gives inf or NaN as numpy does, rather than
   raising inside the step; the env's checks then see the non-finite value.
 - no ``fastmath``: IEEE semantics, so results stay within rounding of the numpy they replaced.
@@ -34,17 +37,28 @@ from pathlib import Path
 import numba
 from numba.core import config
 
-__all__ = ["cache_dir", "kernel"]
+__all__ = ["ABOVE_KERNELS", "cache_dir", "digested_sources", "kernel"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
+#: the package's files and folders that no kernel can import (they sit in layers above the
+#: envs); what is not named here is in the digest, so a new module is covered by default
+ABOVE_KERNELS = ("baselines", "deployment", "hardware", "studies", "vector.py", "sb3.py",
+                 "bench.py", "hysteresis.py", "reversing.py", "validation.py", "pictures.py",
+                 "play.py", "stability.py", "export.py")
+
+
+def digested_sources() -> list[Path]:
+    """The source files the cache's digest covers: the package less ``ABOVE_KERNELS``."""
+    return [path for path in sorted(_PACKAGE.rglob("*.py"))
+            if path.relative_to(_PACKAGE).parts[0] not in ABOVE_KERNELS]
 
 
 @functools.cache
 def cache_dir() -> str:
-    """Where the kernels' compiled code is cached: a folder per version of the package's
-    source (the module docstring says why)."""
+    """Where the kernels' compiled code is cached: a folder per version of the source the
+    kernels can reach (the module docstring says why)."""
     digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.rglob("*.py")):
+    for path in digested_sources():
         digest.update(str(path.relative_to(_PACKAGE)).encode())
         digest.update(path.read_bytes())
     root = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
