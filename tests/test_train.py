@@ -120,6 +120,9 @@ def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     assert cfg["status"] == "finished" and cfg["num_timesteps"] >= newest + 2000
     (restart,) = cfg["restarts"]
     assert restart["from"] == f"model_{newest}_steps.zip" and restart["env_steps"] == newest
+    killed_session, resumed = cfg["throughput"]  # the killed session's training is counted
+    assert killed_session["killed"] and killed_session["env_steps"] == newest
+    assert killed_session["wall_s"] > 0 and "killed" not in resumed
     steps = [int(float(r["timesteps"])) for r in training.read_rows(run / "eval.csv")]
     assert steps == sorted(set(steps)) and steps[0] == 1000 and steps[-1] > newest
     with np.load(run / "evaluations.npz") as npz:

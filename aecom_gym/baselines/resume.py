@@ -9,8 +9,10 @@ evaluations (``eval.csv``, ``evaluations.npz``) went on.
 
 ``latest_save`` picks the newest of the save and the checkpoints; ``drop_evaluations_after``
 removes the evaluations past it, which the resumed run makes again, so that the learning
-curve has each evaluation once and every one of them belongs to the resumed trajectory. A
-replay buffer (SAC, TD3) is in neither: such a run resumes with an empty buffer.
+curve has each evaluation once and every one of them belongs to the resumed trajectory;
+``killed_session`` gives the killed session's steps and wall time up to the checkpoint, for
+the run's training time. A replay buffer (SAC, TD3) is in neither: such a run resumes with an
+empty buffer.
 """
 
 from __future__ import annotations
@@ -65,3 +67,20 @@ def drop_evaluations_after(run_dir: Path, steps: int) -> int:
         np.savez(tmp, **{k: v[keep] if len(v) == len(keep) else v for k, v in arrays.items()})
         tmp.replace(path)
     return dropped
+
+
+def killed_session(run_dir: Path, started_at: int, steps: int) -> dict | None:
+    """The throughput entry (``config.json``'s ``throughput``) of a killed session that began at
+    ``started_at`` env steps and is resumed from its checkpoint at ``steps``: its env steps and
+    the wall time of its last evaluation up to the checkpoint (``eval.csv``'s ``wall_s``
+    counts from the session's start), or None if it made no evaluation there."""
+    rows = []
+    if (run_dir / "eval.csv").is_file():
+        with (run_dir / "eval.csv").open() as f:
+            rows = [r for r in csv.DictReader(f) if started_at < float(r["timesteps"]) <= steps]
+    if not rows or steps <= started_at:
+        return None
+    wall = float(rows[-1]["wall_s"])
+    return {"env_steps": int(steps - started_at), "wall_s": round(wall, 1),
+            "env_steps_per_s": round((steps - started_at) / wall, 1) if wall > 0 else None,
+            "killed": True}

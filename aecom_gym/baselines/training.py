@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from aecom_gym.baselines.resume import drop_evaluations_after, latest_save
+from aecom_gym.baselines.resume import drop_evaluations_after, killed_session, latest_save
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: keys of a hyperparameter table that are this script's, not the algorithm's
@@ -333,11 +333,15 @@ def read_rows(path: Path) -> list[dict]:
 
 def resume_point(run_dir: Path, config: dict) -> tuple[Path, Path, int]:
     """The model and normalisation a resumed run loads (``aecom_gym.baselines.resume``): a
-    killed run's newest checkpoint, its evaluations past that dropped and the restart recorded
-    in ``config["restarts"]``."""
-    model_path, norm_path, steps = latest_save(run_dir, config.get("num_timesteps", 0))
+    killed run's newest checkpoint, its evaluations past that dropped, the restart recorded in
+    ``config["restarts"]`` and the killed session's training up to it in ``throughput``."""
+    started_at = config.get("num_timesteps", 0)
+    model_path, norm_path, steps = latest_save(run_dir, started_at)
     dropped = drop_evaluations_after(run_dir, steps)
     if model_path.name != "model.zip" or dropped:
+        lost = killed_session(run_dir, started_at, steps)
+        if lost is not None:
+            config.setdefault("throughput", []).append(lost)
         config.setdefault("restarts", []).append(
             {"from": model_path.name, "env_steps": steps, "evaluations_dropped": dropped})
         print(f"{run_dir.name} was killed: resuming from {model_path.name} at {steps} env "
