@@ -41,11 +41,21 @@ def test_short_run_writes_loadable_model_and_resumes(tmp_path, algo):
     action, _ = policy.predict(obs)
     assert action.shape == (4,) and np.all(np.abs(action) <= 1)
     before = np.load(run / "evaluations.npz")["timesteps"].tolist()
+    # an off-policy run keeps its replay buffer, so a resume goes on learning from it
+    assert (run / training.REPLAY_BUFFER).is_file() == (algo != "ppo")
+    if algo != "ppo":
+        from stable_baselines3.common.save_util import load_from_pkl
+
+        buffer = load_from_pkl(run / training.REPLAY_BUFFER)
+        assert buffer.size() * buffer.n_envs == steps  # every transition of the run
     assert train.main(["--resume", str(run), "--timesteps", str(2 * steps),
                        "--compare-episodes", "0", "--no-progress", "--no-video"]) == 0
     cfg = read_config(run)
     assert cfg["num_timesteps"] >= 2 * steps
     assert len(cfg["commands"]) == 2 and len(cfg["throughput"]) == 2
+    if algo != "ppo":  # the resume went on with the saved buffer: it holds both sessions'
+        buffer = load_from_pkl(run / training.REPLAY_BUFFER)
+        assert buffer.size() * buffer.n_envs == 2 * steps
     # the resumed run keeps the earlier evaluations (before: only the new ones were kept)
     after = np.load(run / "evaluations.npz")
     assert len(before) >= 1 and after["timesteps"].tolist()[:len(before)] == before

@@ -11,8 +11,8 @@ evaluations (``eval.csv``, ``evaluations.npz``) went on.
 removes the evaluations past it, which the resumed run makes again, so that the learning
 curve has each evaluation once and every one of them belongs to the resumed trajectory;
 ``killed_session`` gives the killed session's steps and wall time up to the checkpoint, for
-the run's training time. A replay buffer (SAC, TD3) is in neither: such a run resumes with an
-empty buffer.
+the run's training time. An off-policy run (SAC, TD3) saves its replay buffer with the model
+and with each checkpoint, and resumes with the one saved beside what it loads.
 """
 
 from __future__ import annotations

@@ -35,6 +35,9 @@ import yaml
 from aecom_gym.baselines.resume import drop_evaluations_after, killed_session, latest_save
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
+#: the algorithms with a replay buffer, saved beside the model and with each checkpoint
+OFF_POLICY = ("sac", "td3")
+REPLAY_BUFFER = "replay_buffer.pkl"
 #: keys of a hyperparameter table that are this script's, not the algorithm's
 RUN_KEYS = ("n_timesteps", "n_envs", "normalize", "policy", "noise_type", "noise_std")
 
@@ -308,7 +311,8 @@ def make_callbacks(config: dict, run_dir: Path, eval_venv, rows: list[dict], t0:
             eval_cb.evaluations_length = [list(n) for n in npz["ep_lengths"]]
     ckpt = CheckpointCallback(save_freq=max(config.get("checkpoint_freq", 50000) // n_envs, 1),
                               save_path=str(run_dir / "checkpoints"),
-                              name_prefix="model", save_vecnormalize=True)
+                              name_prefix="model", save_vecnormalize=True,
+                              save_replay_buffer=config["algo"] in OFF_POLICY)
     return [eval_cb, ckpt]
 
 
@@ -317,6 +321,9 @@ def save_run(model, venv, run_dir: Path, config: dict, status: str) -> None:
     tmp = run_dir / "model.tmp.zip"
     model.save(tmp)
     tmp.replace(run_dir / "model.zip")
+    if config["algo"] in OFF_POLICY:  # its replay buffer, so that a resume goes on with it
+        model.save_replay_buffer(run_dir / "replay_buffer.tmp.pkl")
+        (run_dir / "replay_buffer.tmp.pkl").replace(run_dir / REPLAY_BUFFER)
     venv.save(str(run_dir / "vecnormalize.tmp.pkl"))
     (run_dir / "vecnormalize.tmp.pkl").replace(run_dir / "vecnormalize.pkl")
     config["status"] = status
@@ -329,6 +336,14 @@ def read_rows(path: Path) -> list[dict]:
         return []
     with path.open() as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def replay_buffer_of(model_path: Path, steps: int) -> Path:
+    """The replay buffer saved with ``model_path``: ``replay_buffer.pkl`` beside a run's
+    ``model.zip``, ``model_replay_buffer_<steps>_steps.pkl`` beside a checkpoint."""
+    if model_path.name == "model.zip":
+        return model_path.with_name(REPLAY_BUFFER)
+    return model_path.with_name(f"model_replay_buffer_{steps}_steps.pkl")
 
 
 def resume_point(run_dir: Path, config: dict) -> tuple[Path, Path, int]:
@@ -389,6 +404,9 @@ def start_run(cfg: TrainConfig) -> SimpleNamespace | None:
         model_path, norm_path, steps = resume_point(run_dir, config)
         venv = VecNormalize.load(str(norm_path), venv)
         model = algo_class(config["algo"]).load(model_path, env=venv, device="cpu")
+        buffer = replay_buffer_of(model_path, steps)
+        if config["algo"] in OFF_POLICY and buffer.is_file():
+            model.load_replay_buffer(buffer)
         rows = read_rows(run_dir / "eval.csv")
     else:
         venv = VecNormalize(venv, gamma=config["hyperparams"].get("gamma", 0.99), **norm)
