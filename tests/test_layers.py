@@ -39,10 +39,12 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "deployment": ("aecom_gym.deployment",),
     "hardware": ("aecom_gym.hardware",),
     # the baselines' benchmark, experiments and training are studies of the controllers beside
-    # them: they fly learned policies (deployment) and record videos (studies.play)
+    # them: they fly learned policies (deployment), read its checkpoints' names (training's
+    # resume) and record videos (studies.play)
     "studies": ("aecom_gym.studies", "aecom_gym.baselines.benchmark",
                 "aecom_gym.baselines.experiments", "aecom_gym.baselines.training",
                 "aecom_gym.baselines.sweep", "aecom_gym.baselines.sweep_summary",
+                "aecom_gym.baselines.resume",
                 "aecom_gym.baselines.wind_experiment",
                 # CLI aliases: python -m aecom_gym.<name> runs the study of that name
                 "aecom_gym.bench", "aecom_gym.hysteresis", "aecom_gym.reversing",

@@ -236,7 +236,7 @@ def load_runs(paths) -> tuple[dict, dict]:
 
 def checkpoint_runs(runs: dict, folders: dict, budgets) -> dict[str, tuple]:
     """Each run's checkpoint at each of ``budgets`` below the run's own budget, as a run of
-    that budget: ``{name: (LearnedPolicy, env steps)}``, named ``<run> @<budget>``.
+    that budget: ``{name: (LearnedPolicy, env steps, run name)}``, named ``<run> @<budget>``.
 
     With constant hyperparameters (no schedule over the budget) a run's checkpoint at ``B``
     is where a run trained to ``B`` with the same seed would stand, but for the last update:
@@ -251,6 +251,7 @@ def checkpoint_runs(runs: dict, folders: dict, budgets) -> dict[str, tuple]:
         ValueError: a budget above a run's own, or one it has no checkpoint at.
     """
     from aecom_gym.baselines.budget import budget_label
+    from aecom_gym.deployment.checkpoints import checkpoint_path
     from aecom_gym.deployment.policy import LearnedPolicy
 
     out = {}
@@ -262,14 +263,14 @@ def checkpoint_runs(runs: dict, folders: dict, budgets) -> dict[str, tuple]:
                                  f"(trained for {total} env steps)")
             if steps == total:  # the run itself
                 continue
-            path = folders[name] / "checkpoints" / f"model_{steps}_steps.zip"
+            path = checkpoint_path(folders[name], steps)
             if not path.is_file():
                 every = policy.config.get("checkpoint_freq", 50000)
                 raise ValueError(f"--budgets {steps}: {name} has no checkpoint at {steps} env "
                                  f"steps (it saves one every {every})")
             checkpoint = LearnedPolicy(path)
             checkpoint.name = f"{name} @{budget_label(steps)}"
-            out[checkpoint.name] = (checkpoint, steps)
+            out[checkpoint.name] = (checkpoint, steps, name)
     return out
 
 
@@ -319,7 +320,7 @@ def main(argv=None) -> None:
         args.envs = [e for e in args.envs if any(lp.env_id == e for lp in runs.values())]
         if not args.envs:
             p.error("--runs: no run is of the --envs given")
-        learned += list(runs.values()) + [policy for policy, _ in checkpoints.values()]
+        learned += list(runs.values()) + [policy for policy, _, _ in checkpoints.values()]
     results = []
     for env_id in args.envs:
         env = gym.make(env_id)
@@ -347,8 +348,8 @@ def main(argv=None) -> None:
                        "timesteps": lp.config.get("timesteps"),
                        "throughput": lp.config.get("throughput", [])}
                 for name, lp in runs.items()}
-        at = {name: meta[name.rsplit(" @", 1)[0]] | {"timesteps": steps, "checkpoint": True}
-              for name, (_, steps) in checkpoints.items()}
+        at = {name: meta[run] | {"timesteps": steps, "checkpoint": True}
+              for name, (_, steps, run) in checkpoints.items()}
         labels = {env_id: label for env_id, (_, _, label) in TASK_METRICS.items()}
         print(write_seeds(results, meta | at, args.out, labels, args.seed))
         from aecom_gym.baselines.curves import plot_curves

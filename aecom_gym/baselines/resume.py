@@ -3,9 +3,8 @@
 A run saves ``model.zip`` and ``vecnormalize.pkl`` when it starts and when it stops, finished
 or interrupted (Ctrl-C, SIGTERM). A run killed outright (SIGKILL, the machine taken away, a
 lost Ray worker) stops without that save: its ``model.zip`` is the one from the start of its
-last session, while its checkpoints (``checkpoints/model_<steps>_steps.zip`` with
-``model_vecnormalize_<steps>_steps.pkl``, every ``checkpoint_freq`` env steps) and its
-evaluations (``eval.csv``, ``evaluations.npz``) went on.
+last session, while its checkpoints (``aecom_gym.deployment.checkpoints``, every
+``checkpoint_freq`` env steps) and its evaluations (``eval.csv``, ``evaluations.npz``) went on.
 
 ``latest_save`` picks the newest of the save and the checkpoints; ``drop_evaluations_after``
 removes the evaluations past it, which the resumed run makes again, so that the learning
@@ -18,12 +17,11 @@ and with each checkpoint, and resumes with the one saved beside what it loads.
 from __future__ import annotations
 
 import csv
-import re
 from pathlib import Path
 
 import numpy as np
 
-_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
+from aecom_gym.deployment.checkpoints import complete_checkpoints
 
 
 def latest_save(run_dir: Path, saved_steps: int) -> tuple[Path, Path, int]:
@@ -31,11 +29,9 @@ def latest_save(run_dir: Path, saved_steps: int) -> tuple[Path, Path, int]:
     ``saved_steps``, ``config.json``'s ``num_timesteps``), or the checkpoint with the most
     steps if that is more and its normalisation file is there too."""
     best = (run_dir / "model.zip", run_dir / "vecnormalize.pkl", int(saved_steps))
-    for path in (run_dir / "checkpoints").glob("model_*_steps.zip"):
-        match = _CHECKPOINT.fullmatch(path.name)
-        norm = path.with_name(f"model_vecnormalize_{match[1]}_steps.pkl") if match else None
-        if match and int(match[1]) > best[2] and norm.is_file():
-            best = (path, norm, int(match[1]))
+    for steps, (model, norm) in complete_checkpoints(run_dir).items():
+        if steps > best[2]:
+            best = (model, norm, steps)
     return best
 
 

@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 
 from aecom_gym.baselines.resume import drop_evaluations_after, killed_session, latest_save
+from aecom_gym.deployment.checkpoints import replay_buffer_of as checkpoint_replay_buffer
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: the algorithms with a replay buffer, saved beside the model and with each checkpoint
@@ -343,7 +344,7 @@ def replay_buffer_of(model_path: Path, steps: int) -> Path:
     ``model.zip``, ``model_replay_buffer_<steps>_steps.pkl`` beside a checkpoint."""
     if model_path.name == "model.zip":
         return model_path.with_name(REPLAY_BUFFER)
-    return model_path.with_name(f"model_replay_buffer_{steps}_steps.pkl")
+    return checkpoint_replay_buffer(model_path, steps)
 
 
 def resume_point(run_dir: Path, config: dict) -> tuple[Path, Path, int]:

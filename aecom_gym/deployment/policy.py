@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import json
 import pickle
-import re
 from pathlib import Path
 
 import numpy as np
 
+from aecom_gym.deployment.checkpoints import checkpoint_steps, normalisation_of
+
 ALGOS = ("ppo", "sac", "td3")
-#: a run's checkpoint, ``checkpoints/model_<env steps>_steps.zip`` (``train.py``)
-_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
 #: the exported graph's input and output (``aecom_gym.deployment.export``)
 ONNX_INPUT, ONNX_OUTPUT = "observation", "action"
 #: ``metadata_props`` keys of an exported graph
@@ -85,17 +84,17 @@ class LearnedPolicy:
         if not zip_path.is_file():
             raise FileNotFoundError(f"{zip_path} not found: is {path} a train.py run folder?")
         stats = run / "vecnormalize.pkl"
-        checkpoint = _CHECKPOINT.fullmatch(zip_path.name) if run.name == "checkpoints" else None
-        if checkpoint:  # a run's checkpoint: the run is the folder above, stats beside it
+        checkpoint = checkpoint_steps(zip_path)
+        if checkpoint is not None:  # a run's checkpoint: the run is the folder above
             run = run.parent
-            stats = zip_path.with_name(f"model_vecnormalize_{checkpoint[1]}_steps.pkl")
+            stats = normalisation_of(zip_path, checkpoint)
             if not stats.is_file():
                 raise FileNotFoundError(f"{zip_path}: its normalisation {stats.name} is missing")
         config = run / "config.json"
         self.config = json.loads(config.read_text()) if config.is_file() else {}
         self.name = self.config.get("name", zip_path.stem)
-        if checkpoint:
-            self.name = f"{self.name} @{int(checkpoint[1]):,}"
+        if checkpoint is not None:
+            self.name = f"{self.name} @{checkpoint:,}"
         self.env_id = self.config.get("env")
         self.algo = self.config.get("algo") or _guess_algo(zip_path)
         self.model = _algo_class(self.algo, config).load(zip_path, device="cpu")
