@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from aecom_gym.baselines.resume import drop_evaluations_after, killed_session, latest_save
-from aecom_gym.deployment.checkpoints import replay_buffer_of as checkpoint_replay_buffer
+from aecom_gym.deployment import checkpoints
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 #: the algorithms with a replay buffer, saved beside the model and with each checkpoint
@@ -311,8 +311,8 @@ def make_callbacks(config: dict, run_dir: Path, eval_venv, rows: list[dict], t0:
             eval_cb.evaluations_results = [list(r) for r in npz["results"]]
             eval_cb.evaluations_length = [list(n) for n in npz["ep_lengths"]]
     ckpt = CheckpointCallback(save_freq=max(config.get("checkpoint_freq", 50000) // n_envs, 1),
-                              save_path=str(run_dir / "checkpoints"),
-                              name_prefix="model", save_vecnormalize=True,
+                              save_path=str(run_dir / checkpoints.FOLDER),
+                              name_prefix=checkpoints.PREFIX, save_vecnormalize=True,
                               save_replay_buffer=config["algo"] in OFF_POLICY)
     return [eval_cb, ckpt]
 
@@ -344,7 +344,7 @@ def replay_buffer_of(model_path: Path, steps: int) -> Path:
     ``model.zip``, ``model_replay_buffer_<steps>_steps.pkl`` beside a checkpoint."""
     if model_path.name == "model.zip":
         return model_path.with_name(REPLAY_BUFFER)
-    return checkpoint_replay_buffer(model_path, steps)
+    return checkpoints.replay_buffer_of(model_path, steps)
 
 
 def resume_point(run_dir: Path, config: dict) -> tuple[Path, Path, int]:

@@ -59,24 +59,19 @@ class Rollout:
     def summary(self) -> dict[str, float]:
         """The shares of the module docstring, and the median sliding speed (mm/s) of the
         holes with a row, over all their substeps."""
-        rows = self.with_row
+        rows, one_way = self.with_row, self.one_way
         speed = np.abs(self.velocity).transpose(0, 2, 1)[rows]  # (rows, substeps)
         out = {"with a row": float(rows.mean()),
-               "one way all tick": float(self.one_way[rows].mean()) if rows.any() else 0.0,
+               "one way all tick": float(one_way[rows].mean()) if rows.any() else 0.0,
                "median speed": float(np.median(speed) * 1e3) if rows.any() else 0.0}
         for forecast in FORECASTS:
             dropped = rows & (np.abs(self.velocity[:, 0]) > forecast)
-            wrong = dropped & ~self.one_way
+            wrong = dropped & ~one_way
             out[f"dropped above {forecast * 1e3:g} mm/s"] = float(
                 dropped.sum() / max(rows.sum(), 1))
             out[f"of them reversing above {forecast * 1e3:g} mm/s"] = float(
                 wrong.sum() / max(dropped.sum(), 1))
         return out
-
-
-def _hole_tendons(model: mujoco.MjModel) -> np.ndarray:
-    return np.array([i for i in range(model.ntendon)
-                     if model.tendon(i).name.startswith("hole_friction")])
 
 
 def record(policy: str = "random", steps: int = 1500, seed: int = 0,
@@ -96,7 +91,7 @@ def record(policy: str = "random", steps: int = 1500, seed: int = 0,
                          "no rows to study")
     world = physics.inner  # the one world's SingleWorld under the friction
     model, data = world.model, world.data
-    holes = _hole_tendons(model)
+    holes = physics.capstan.friction_tendons.ravel()  # tendon-major, hole-minor
     ticks: list[list[np.ndarray]] = []
 
     def one_substep_at_a_time(nstep: int) -> None:
