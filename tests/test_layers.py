@@ -44,6 +44,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "studies": ("aecom_gym.studies", "aecom_gym.baselines.benchmark",
                 "aecom_gym.baselines.experiments", "aecom_gym.baselines.training",
                 "aecom_gym.baselines.sweep", "aecom_gym.baselines.sweep_summary",
+                "aecom_gym.baselines.search",
                 "aecom_gym.baselines.resume",
                 "aecom_gym.baselines.wind_experiment",
                 # CLI aliases: python -m aecom_gym.<name> runs the study of that name
