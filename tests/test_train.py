@@ -32,6 +32,9 @@ def test_short_run_writes_loadable_model_and_resumes(tmp_path, algo):
     (run,) = tmp_path.iterdir()
     cfg = read_config(run)
     assert cfg["status"] == "finished" and cfg["num_timesteps"] >= steps
+    # config.json records the table the run was given, not what SB3 wrote into it (use_sde)
+    shipped = training.load_hyperparams(algo, "AeCoM/hover-bend-v0")
+    assert cfg["hyperparams"] == shipped | ({} if algo == "ppo" else {"learning_starts": 200})
     for name in ("model.zip", "vecnormalize.pkl", "eval.csv", "eval.png"):
         assert (run / name).is_file(), name
     assert not (run / "eval.mp4").exists()  # --no-video

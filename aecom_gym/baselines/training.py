@@ -15,6 +15,7 @@ handling to its host, which cannot install handlers there.
 from __future__ import annotations
 
 import contextlib
+import copy
 import csv
 import inspect
 import json
@@ -232,7 +233,9 @@ def make_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict, native: boo
 def build_model(config: dict, venv, run_dir: Path):
     from stable_baselines3.common.noise import NormalActionNoise
 
-    hp = {k: v for k, v in config["hyperparams"].items() if k not in RUN_KEYS}
+    # a deep copy: SB3's off-policy algorithms write into policy_kwargs (use_sde), which would
+    # then reach config.json as if it had been set
+    hp = copy.deepcopy({k: v for k, v in config["hyperparams"].items() if k not in RUN_KEYS})
     algo = config["algo"]
     if algo == "td3":
         n = venv.action_space.shape[0]
