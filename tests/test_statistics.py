@@ -171,6 +171,10 @@ def test_reward_shaped_runs_join_the_baselines_and_budgets_get_their_own_rows(tm
     shaped = rows[(grasp, "ppo reward=staged")]
     assert shaped["improvement_over"] == "grasp-fsm" and float(shaped["improvement"]) == 1.0
     assert rows[(HB, "ppo @300k")]["seeds"] == "0 1" and rows[(HB, "ppo @1M")]["seeds"] == "2"
+    # an algorithm's budgets are listed smallest first, whatever order the runs came in
+    reordered = [results[-2], *results[2:-2][::-1], *results[:2]]
+    order = [g.policy for g in seeds.group(reordered, runs) if g.env == HB]
+    assert order == ["ppo @300k", "ppo @1M"]
 
 
 def test_budget_curve_points_are_the_iqm_over_each_budgets_runs(tmp_path):
