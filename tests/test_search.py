@@ -68,7 +68,12 @@ def test_each_trial_trains_its_setting_and_reports_the_recent_mean(searched):
         assert reached >= 512 and len(evals) == reached // 512
         assert float(r["recent_return"]) == pytest.approx(np.mean(evals[-search.RECENT:]))
         assert float(r["last_return"]) == pytest.approx(evals[-1])
-        assert r["status"] == ("finished" if reached >= 1024 else "stopped early")
+        # a trial ASHA stopped may have evaluated once more before the stop reached it
+        assert r["status"] in ("finished", "stopped early")
+        done = cfg.get("done", False)
+        assert (r["status"] == "finished") == done
+        if done:
+            assert reached == 1024
 
 
 def test_ranking_and_best_yml(searched):
@@ -85,6 +90,12 @@ def test_ranking_and_best_yml(searched):
     assert f"Best: {rows[0]['trial']}" in md and md.count("\n| ") == 4
 
 
+def test_default_grace_is_an_evaluation_near_a_third_of_the_budget():
+    args = search.parse_args(["--env", HB, "--timesteps", "100000"])
+    assert args.grace == 30000 and args.timesteps == 100000
+    assert search.parse_args(["--env", HB, "--timesteps", "20000"]).grace == 10000
+
+
 @pytest.mark.parametrize("argv,message", [
     (["--env", "Nope-v0"], "unknown env"),
     (["--env", HB, "--algo", "a2c"], "unknown algo"),
@@ -92,6 +103,8 @@ def test_ranking_and_best_yml(searched):
     (["--env", HB, "--reduction", "1"], "--reduction must be > 1"),
     (["--env", HB, "--timesteps", "1000", "--grace", "2000"], "--grace <= --timesteps"),
     (["--env", HB, "--grace", "5000", "--eval-freq", "10000"], "--eval-freq <= --grace"),
+    (["--env", HB, "--timesteps", "45000"], "multiples of --eval-freq"),
+    (["--env", HB, "--grace", "15000"], "multiples of --eval-freq"),
 ])
 def test_bad_options_one_line_error(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:

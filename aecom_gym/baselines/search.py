@@ -2,7 +2,7 @@
 Ray Tune trials of ``train.py``'s run.
 
     python -m aecom_gym.baselines.search --env AeCoM/hover-bend-v0 --algo sac --samples 8 \\
-        --timesteps 60000 --grace 20000 --out runs/search-sac
+        --timesteps 40000 --grace 10000 --out runs/search-sac
 
 =================  =========================================================================
 part               what it is
@@ -82,7 +82,7 @@ SPACES: dict[str, dict[str, tuple]] = {
 }
 #: evaluations averaged into ``recent_return``
 RECENT = 3
-#: columns of search.csv before the hyperparameters
+#: columns of search.csv before the hyperparameters (``timesteps``: the last evaluation's)
 FIELDS = ("rank", "trial", "timesteps", "recent_return", "last_return", "wall_s", "status")
 
 
@@ -183,9 +183,12 @@ def run_search(args) -> list[dict]:
                 search_alg=BasicVariantGenerator(
                     points_to_evaluate=[shipped_point(args.algo, args.env)],
                     random_state=args.search_seed),
+                # stop_last_trials=False: a trial that reports at the budget ends by itself,
+                # after its run folder is saved (a stop there would kill it before that)
                 scheduler=ASHAScheduler(time_attr="timesteps", max_t=args.timesteps,
                                         grace_period=args.grace,
-                                        reduction_factor=args.reduction),
+                                        reduction_factor=args.reduction,
+                                        stop_last_trials=False),
                 trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
             run_config=tune.RunConfig(name=f"search-{time.strftime('%Y%m%d-%H%M%S')}",
                                       storage_path=str(args.out.resolve() / ".tune"),
@@ -195,14 +198,17 @@ def run_search(args) -> list[dict]:
         ray.shutdown()
     trials = []
     for result in grid:
-        m = result.metrics or {}
-        steps = int(m.get("timesteps", 0))
-        status = ("errored" if result.error else
-                  "finished" if steps >= args.timesteps else "stopped early")
-        trials.append({"trial": Path(result.path).name, "timesteps": steps,
-                       "recent_return": m.get("recent_return", float("nan")),
-                       "last_return": m.get("mean_return", float("nan")),
-                       "wall_s": m.get("wall_s", float("nan")), "status": status,
+        # what a trial did is read from its run folder: ASHA's stop reaches a trial some time
+        # after the report it judged, so Tune's last metrics can lag the folder's evaluations
+        name = Path(result.path).name
+        rows = training.read_rows(args.out / name / "eval.csv")
+        status = ("errored" if result.error else "finished"
+                  if training.is_finished(args.out / name, args.timesteps) else "stopped early")
+        nan = float("nan")
+        trials.append({"trial": name, "timesteps": int(rows[-1]["timesteps"]) if rows else 0,
+                       "recent_return": recent_return(rows) if rows else nan,
+                       "last_return": rows[-1]["mean_return"] if rows else nan,
+                       "wall_s": rows[-1]["wall_s"] if rows else nan, "status": status,
                        "point": {k: result.config[k] for k in SPACES[args.algo]}})
     return sorted(trials, key=lambda t: t["trial"])
 
@@ -234,8 +240,9 @@ def write_results(rows: list[dict], args) -> str:
              f"evaluations (each of {args.eval_episodes} episode(s), every {args.eval_freq:,} env "
              "steps).",
              "", f"`{shlex.join(['python', '-m', 'aecom_gym.baselines.search', *args.argv])}`",
-             "", "| rank | trial | env steps | recent return | last return | wall (s) | status | "
-             + " | ".join(names) + " |", "|" + "---|" * (len(FIELDS) + len(names))]
+             "", "| rank | trial | last evaluation (env steps) | recent return | last return "
+             "| wall (s) | status | " + " | ".join(names) + " |",
+             "|" + "---|" * (len(FIELDS) + len(names))]
     for r in rows:
         cells = [r["rank"], r["trial"], f"{r['timesteps']:,}", f"{r['recent_return']:.1f}",
                  f"{r['last_return']:.1f}", f"{r['wall_s']:.0f}", r["status"],
@@ -261,7 +268,7 @@ def parse_args(argv):
     p.add_argument("--timesteps", type=int, help="env steps of a trial that is never stopped "
                    "(default: the shipped budget)")
     p.add_argument("--grace", type=int, help="env steps before ASHA's first rung "
-                   "(default: a third of --timesteps)")
+                   "(default: about a third of --timesteps)")
     p.add_argument("--reduction", type=float, default=3.0, help="ASHA's reduction factor")
     p.add_argument("--seed", type=int, default=0, help="every trial's training seed")
     p.add_argument("--search-seed", type=int, default=0, help="the random draws' seed")
@@ -279,7 +286,8 @@ def parse_args(argv):
         p.error(f"unknown algo {args.algo!r}; allowed: {', '.join(SPACES)}")
     args.timesteps = args.timesteps or training.load_hyperparams(args.algo,
                                                                  args.env)["n_timesteps"]
-    args.grace = args.grace or max(args.timesteps // 3, 1)
+    if args.grace is None and args.eval_freq > 0:  # a third of the budget, on an evaluation
+        args.grace = max(args.timesteps // 3 // args.eval_freq, 1) * args.eval_freq
     for name in ("samples", "timesteps", "grace", "n_envs", "eval_freq", "eval_episodes"):
         value = getattr(args, name)
         if value is not None and value <= 0:
@@ -289,6 +297,10 @@ def parse_args(argv):
     if not args.eval_freq <= args.grace <= args.timesteps:
         p.error(f"need --eval-freq <= --grace <= --timesteps (an evaluation before the first "
                 f"rung), got {args.eval_freq}, {args.grace}, {args.timesteps}")
+    if args.timesteps % args.eval_freq or args.grace % args.eval_freq:
+        p.error(f"--timesteps and --grace must be multiples of --eval-freq, so that the last "
+                f"evaluation is at the budget and the first rung meets one; got "
+                f"{args.timesteps}, {args.grace}, {args.eval_freq}")
     if args.seed < 0 or args.search_seed < 0:
         p.error("--seed and --search-seed must be >= 0")
     return args
