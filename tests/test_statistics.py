@@ -219,6 +219,24 @@ def two_runs(tmp_path_factory):
     return out
 
 
+def test_policies_of_one_name_in_two_folders_get_a_row_each(two_runs, tmp_path):
+    import shutil
+
+    other = tmp_path / "other" / "hover-bend_ppo_s0"
+    shutil.copytree(two_runs / "hover-bend_ppo_s0", other)
+    out = tmp_path / "bench"
+    benchmark.main(["--policies", str(two_runs / "hover-bend_ppo_s0"), str(other), "--envs", HB,
+                    "--episodes", "1", "--no-baselines", "--out", str(out)])
+    with (out / "benchmark.csv").open() as f:
+        rows = {r["policy"]: r for r in csv.DictReader(f)}
+    first, second = rows["hover-bend_ppo_s0"], rows["hover-bend_ppo_s0 (other)"]
+    assert first["return_mean"] == second["return_mean"]  # the same model, the same episodes
+    with pytest.raises(SystemExit):  # a third of that name in a folder named alike: an error
+        benchmark.main(["--policies", str(two_runs / "hover-bend_ppo_s0"), str(other),
+                        str(other), "--envs", HB, "--episodes", "1", "--no-baselines",
+                        "--out", str(out)])
+
+
 def test_benchmark_over_training_seeds(two_runs, tmp_path, capsys):
     out = tmp_path / "bench"
     benchmark.main(["--runs", str(two_runs), "--episodes", "2", "--out", str(out)])

@@ -204,6 +204,21 @@ def compare_run(run_dir: Path, episodes: int = 10, seed: int = 1000) -> str:
     return write_outputs(results, Path(run_dir) / "comparison")
 
 
+def unique_name(policy, path: Path, taken: dict, option: str, noun: str = "policies"):
+    """``policy`` renamed ``<name> (<parent folder>)`` if ``taken`` (name -> path) has its name:
+    the same run name in two sweeps (a budget curve's folders, a search's and a benchmark's).
+
+    Raises:
+        ValueError: that name is taken too.
+    """
+    if policy.name in taken:
+        policy.name = f"{policy.name} ({Path(path).resolve().parent.name})"
+    if policy.name in taken:
+        raise ValueError(f"{option}: two {noun} named {policy.name}: {taken[policy.name]} "
+                         f"and {path}")
+    return policy
+
+
 def load_runs(paths) -> tuple[dict, dict]:
     """The finished train.py runs among ``paths`` (run folders, or folders holding them):
     ``(LearnedPolicy by run name, run folder by run name)``; unfinished ones are left out with
@@ -222,12 +237,7 @@ def load_runs(paths) -> tuple[dict, dict]:
         print(f"--runs: {run_dir} left out: the run has not finished", file=sys.stderr)
     runs, where = {}, {}
     for run_dir in finished:
-        policy = LearnedPolicy(run_dir)
-        if policy.name in runs:  # the same run name in two sweeps (a budget curve's folders)
-            policy.name = f"{policy.name} ({run_dir.parent.name})"
-        if policy.name in runs:
-            raise ValueError(f"--runs: two runs named {policy.name}: {where[policy.name]} and "
-                             f"{run_dir}")
+        policy = unique_name(LearnedPolicy(run_dir), run_dir, where, "--runs", "runs")
         runs[policy.name], where[policy.name] = policy, run_dir
     if not runs:
         raise ValueError("--runs: no finished run among " + " ".join(map(str, paths)))
@@ -308,10 +318,11 @@ def main(argv=None) -> None:
         p.error("--budgets scores the checkpoints of --runs: give --runs")
     if any(b <= 0 for b in args.budgets):
         p.error("--budgets must be positive env steps")
-    learned = []
+    learned, named = [], {}
     try:
         for path in args.policies:
-            learned.append(LearnedPolicy(path))
+            learned.append(unique_name(LearnedPolicy(path), path, named, "--policies"))
+            named[learned[-1].name] = path
         runs, folders = load_runs(args.runs) if args.runs else ({}, {})
         checkpoints = checkpoint_runs(runs, folders, args.budgets)
     except (FileNotFoundError, ValueError) as err:
