@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import shlex
 import sys
 import time
@@ -217,7 +218,7 @@ def ranked(trials: list[dict], timesteps: int) -> list[dict]:
     """Best first: the trials that reached ``timesteps`` by ``recent_return``, then the others
     by the env steps they reached and their ``recent_return``; errored trials last."""
     def key(t):
-        ok = t["status"] != "errored" and t["recent_return"] == t["recent_return"]
+        ok = t["status"] != "errored" and not math.isnan(t["recent_return"])
         return (not ok, t["timesteps"] < timesteps, -t["timesteps"],
                 -(t["recent_return"] if ok else 0.0))
 
