@@ -1,12 +1,15 @@
 """The README is a front page and the docs pages hold together: links resolve, the quick start's
-test command is CI's, the README's loop runs, and the bench's page has its block."""
+test command is CI's, the README's loop runs, the bench's page has its block, and every training
+run the results report trained with the hyperparameter file shipped for its algorithm and env."""
 
+import json
 import re
 import shlex
 from pathlib import Path
 
 import pytest
 
+from aecom_gym.baselines import dagger, training
 from aecom_gym.studies.speed import block_span
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,3 +93,21 @@ def test_readme_loop_runs():
 def test_performance_page_has_one_bench_block():
     start, stop = block_span((ROOT / "docs" / "performance.md").read_text())
     assert stop > start
+
+
+# the run folders the results tables score (docs/results/<study>/training/<run>/config.json)
+REPORTED_RUNS = sorted((ROOT / "docs" / "results").glob("*/training/*/config.json"))
+
+
+@pytest.mark.parametrize("config", REPORTED_RUNS,
+                         ids=lambda p: f"{p.parents[2].name}/{p.parent.name}")
+def test_reported_runs_trained_with_the_shipped_hyperparameters(config):
+    """A reader who re-runs a reported row with the shipped files gets the same settings."""
+    run = json.loads(config.read_text())
+    if run.get("algo") == "dagger":
+        shipped = dagger.HYPERPARAMS  # its recorded args are argparse's strings
+        common = set(shipped) & set(run["args"])
+        assert common >= {"iterations", "episodes", "epochs", "net"}
+        assert {k: run["args"][k] for k in common} == {k: str(shipped[k]) for k in common}
+    else:
+        assert run["hyperparams"] == training.load_hyperparams(run["algo"], run["env"])
