@@ -97,6 +97,8 @@ def test_performance_page_has_one_bench_block():
 
 # the run folders the results tables score (docs/results/<study>/training/<run>/config.json)
 REPORTED_RUNS = sorted((ROOT / "docs" / "results").glob("*/training/*/config.json"))
+# the overrides of the shipped table a study states in docs/results.md, with its command
+STATED_OVERRIDES = {"budget": {"n_envs": 4, "n_steps": 512}}
 
 
 @pytest.mark.parametrize("config", REPORTED_RUNS,
@@ -110,4 +112,6 @@ def test_reported_runs_trained_with_the_shipped_hyperparameters(config):
         assert common >= {"iterations", "episodes", "epochs", "net"}
         assert {k: run["args"][k] for k in common} == {k: str(shipped[k]) for k in common}
     else:
-        assert run["hyperparams"] == training.load_hyperparams(run["algo"], run["env"])
+        shipped = training.load_hyperparams(run["algo"], run["env"])
+        overrides = STATED_OVERRIDES.get(config.parents[2].name, {})
+        assert run["hyperparams"] == shipped | overrides

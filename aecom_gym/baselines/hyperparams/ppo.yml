@@ -16,8 +16,12 @@ default: &default
   policy_kwargs: {log_std_init: -1.0, net_arch: {pi: [128, 128], vf: [128, 128]}}
   normalize: {norm_obs: true, norm_reward: true}
 
+# 8 envs of 256 steps: the same 2048-step rollout as 4 of 512, and the native vector env's
+# worlds cheaper per step (docs/performance.md); benchmarked on hover-bend, the quick start's ID
 AeCoM/hover-bend-v0:
   <<: *default
+  n_envs: 8
+  n_steps: 256
 
 AeCoM/circle-trace-v0:
   <<: *default
