@@ -151,13 +151,14 @@ def group(results: list, runs: dict[str, dict]) -> list[Group]:
         order = sorted(range(len(g.seeds)), key=lambda i: (g.seeds[i] is None, g.seeds[i]))
         g.results, g.seeds = [g.results[i] for i in order], [g.seeds[i] for i in order]
     labels = list(dict.fromkeys(g.label for g in groups.values()))
-    names = list(dict.fromkeys(g.policy if g.kind != "learned" else g.algorithm
-                               for g in groups.values()))
-    # an algorithm's rows at several budgets: smallest budget first
-    return sorted(groups.values(), key=lambda g: (
-        labels.index(g.label), g.kind != "learned",
-        names.index(g.algorithm) if g.kind == "learned" else 0,
-        (g.steps or 0) if g.kind == "learned" else 0))
+    algorithms = list(dict.fromkeys(g.algorithm for g in groups.values() if g.kind == "learned"))
+
+    def key(g: Group):  # learned rows by algorithm, an algorithm's budgets smallest first
+        if g.kind != "learned":
+            return labels.index(g.label), True, 0, 0
+        return labels.index(g.label), False, algorithms.index(g.algorithm), g.steps or 0
+
+    return sorted(groups.values(), key=key)
 
 
 def references(groups: list[Group]) -> dict[str, tuple[Group | None, tuple | None]]:

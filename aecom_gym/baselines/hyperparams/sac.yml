@@ -1,5 +1,5 @@
 # SAC defaults per env ID (rl-baselines3-zoo style). Budgets are sized for a 2-core CPU:
-# 100k env steps, 25-40 min a run there. docs/results.md reports what they reach.
+# 100k env steps, 23-63 min a run there. docs/results.md reports what they reach.
 default: &default
   n_timesteps: 100000
   n_envs: 1
