@@ -291,3 +291,11 @@ def test_step_with_friction_matches_the_env_refresh_on_a_bare_model():
         out.append(data.qpos.copy())
     np.testing.assert_array_equal(out[0], out[1])
     assert np.abs(out[0] - out[2]).max() > 1e-6
+
+
+def test_a_newton_solver_capped_at_two_iterations_is_not_the_same_friction(cycles):
+    # the cap that would make the rows cheaper (friction_sticking --cost) stops the solver
+    # before it has found which holes stick: the hysteresis collapses
+    solved_mean = cycles["friction"].width()[1]
+    capped_mean = hysteresis.cycle(solver_iterations=2).width()[1]
+    assert abs(capped_mean - solved_mean) > 0.5 * solved_mean

@@ -27,6 +27,10 @@ def test_every_tick_records_its_substeps_and_bounds():
     ticks, substeps, holes = rollout.velocity.shape
     assert (ticks, substeps, holes) == (40, 20, 20)
     assert rollout.bound.shape == (40, 20)
+    assert rollout.iterations.shape == (40, 20)
+    # the finger linkage's equality row alone takes one Newton iteration; the holes' rows more
+    assert rollout.iterations.min() >= 1
+    assert rollout.summary()["newton iterations"] > 1.0
     # a baseline bends the arm with taut ropes: most holes carry a row
     assert rollout.summary()["with a row"] > 0.5
 
@@ -51,3 +55,16 @@ def test_one_way_means_one_sign_above_the_stop_speed_all_tick():
 def test_an_env_without_hole_friction_is_refused():
     with pytest.raises(ValueError, match="no hole friction"):
         record("random", steps=1, hole_friction=0.0)
+
+
+def test_solver_cost_caps_the_iterations_it_names():
+    from aecom_gym.studies.friction_sticking import solver_cost
+
+    cost = solver_cost(steps=6, blocks=1)
+    assert list(cost) == ["no hole rows", "rows, 1 iteration", "rows, 2 iterations",
+                          "rows, solved"]
+    assert cost["no hole rows"][1] == 1.0  # the finger linkage's equality row alone
+    assert cost["rows, 1 iteration"][1] == 1.0
+    assert 1.0 < cost["rows, 2 iterations"][1] <= 2.0
+    assert cost["rows, solved"][1] > 2.0  # random actions: the holes stick and slip in turn
+    assert all(us > 0 for us, _ in cost.values())

@@ -13,7 +13,10 @@ can save:
   at most this share of the rows could be replaced;
 - **forecast by the tick's first substep**: the rows a rule "no row where the first substep
   slides faster than v" removes, and the share of those whose rope reverses or stops within
-  the tick anyway (where the replacing force would push the wrong way).
+  the tick anyway (where the replacing force would push the wrong way);
+- **Newton iterations per substep**: the mean of MuJoCo's ``solver_niter``. With no hole rows
+  the solver needs one (the finger linkage's equality row alone); each further iteration is
+  one more change of the rows' stick/slide zones found (``--cost`` times them).
 
 Each row of the table is one rollout of hover-bend (``steps`` control steps from ``seed``,
 sensor noise and domain randomisation on) under random actions, as in training, or under a
@@ -21,6 +24,14 @@ baseline. The substeps are stepped one ``mj_step`` at a time, which is bit-ident
 env's own ``nstep`` call (``tests/test_friction_sticking.py`` checks it).
 
     python -m aecom_gym.studies.friction_sticking            # the table (about a minute)
+    python -m aecom_gym.studies.friction_sticking --cost     # what the rows and iterations cost
+
+``--cost`` replays the states a random-action rollout visits (one control step of
+``mj_step(nstep=20)`` from each, friction bounds as the env set them) with no hole rows, with
+the rows and Newton capped at 1 and 2 iterations, and with the rows as the env solves them
+(to MuJoCo's tolerance); CPU time, interleaved blocks, medians. The cap measures the rows'
+setup and an iteration's price; a capped solve is not the same physics (the hysteresis study's
+``--solver-iterations``).
 """
 
 from __future__ import annotations
@@ -45,6 +56,7 @@ class Rollout:
 
     velocity: np.ndarray  # (ticks, substeps, holes) m/s, each hole tendon's length rate
     bound: np.ndarray  # (ticks, holes) N, the friction-loss bound the tick stepped with
+    iterations: np.ndarray | None = None  # (ticks, substeps), the Newton solver's per substep
 
     @property
     def with_row(self) -> np.ndarray:
@@ -64,6 +76,8 @@ class Rollout:
         out = {"with a row": float(rows.mean()),
                "one way all tick": float(one_way[rows].mean()) if rows.any() else 0.0,
                "median speed": float(np.median(speed) * 1e3) if rows.any() else 0.0}
+        if self.iterations is not None:
+            out["newton iterations"] = float(self.iterations.mean())
         for forecast in FORECASTS:
             dropped = rows & (np.abs(self.velocity[:, 0]) > forecast)
             wrong = dropped & ~one_way
@@ -93,11 +107,13 @@ def record(policy: str = "random", steps: int = 1500, seed: int = 0,
     model, data = world.model, world.data
     holes = physics.capstan.friction_tendons.ravel()  # tendon-major, hole-minor
     ticks: list[list[np.ndarray]] = []
+    iterations: list[list[int]] = []
 
     def one_substep_at_a_time(nstep: int) -> None:
         for _ in range(nstep):
             mujoco.mj_step(model, data)
             ticks[-1].append(data.ten_velocity[holes].copy())
+            iterations[-1].append(int(data.solver_niter[0]))
 
     # the instance attribute shadows the method: the env's step calls this instead
     world._mj_step = one_substep_at_a_time
@@ -110,6 +126,7 @@ def record(policy: str = "random", steps: int = 1500, seed: int = 0,
     for _ in range(steps):
         action = env.action_space.sample() if controller is None else controller(obs)
         ticks.append([])
+        iterations.append([])
         obs, _, terminated, truncated, _ = env.step(action)
         bounds.append(model.tendon_frictionloss[holes].copy())
         observations.append(obs)
@@ -118,7 +135,7 @@ def record(policy: str = "random", steps: int = 1500, seed: int = 0,
             if controller is not None:
                 controller.reset()
     env.close()
-    return Rollout(np.array(ticks), np.array(bounds)), observations
+    return Rollout(np.array(ticks), np.array(bounds), np.array(iterations)), observations
 
 
 def table(policies=POLICIES, steps: int = 1500, seed: int = 0) -> str:
@@ -126,6 +143,7 @@ def table(policies=POLICIES, steps: int = 1500, seed: int = 0) -> str:
     the rows it drops / the share of those whose rope reverses or stops in the tick."""
     head = ["policy", "holes with a row", "median sliding (mm/s)", "one way all tick"]
     head += [f"first substep > {f * 1e3:g} mm/s: dropped / reversing" for f in FORECASTS]
+    head += ["Newton iterations per substep"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for policy in policies:
         s = record(policy, steps, seed)[0].summary()
@@ -133,8 +151,48 @@ def table(policies=POLICIES, steps: int = 1500, seed: int = 0) -> str:
                  f"{s['one way all tick']:.2f}"]
         cells += [f"{s[f'dropped above {f * 1e3:g} mm/s']:.2f} / "
                   f"{s[f'of them reversing above {f * 1e3:g} mm/s']:.2f}" for f in FORECASTS]
+        cells += [f"{s['newton iterations']:.2f}"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tuple]:
+    """us per ``mj_step`` and mean Newton iterations, per variant of the module docstring's
+    ``--cost``, on the states of ``steps`` random-action control steps of hover-bend."""
+    import time
+
+    env = gym.make("AeCoM/hover-bend-v0")
+    model = env.unwrapped.physics.inner.model
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = []
+    for _ in range(steps):
+        env.step(env.action_space.sample())
+        state = np.empty(mujoco.mj_stateSize(model, kind))
+        mujoco.mj_getState(model, env.unwrapped.physics.inner.data, state, kind)
+        states.append((state, model.tendon_frictionloss.copy()))
+    env.close()
+    variants = {"no hole rows": (False, None), "rows, 1 iteration": (True, 1),
+                "rows, 2 iterations": (True, 2), "rows, solved": (True, None)}
+    data, solved = mujoco.MjData(model), model.opt.iterations
+    times: dict[str, list[float]] = {k: [] for k in variants}
+    iterations: dict[str, list[int]] = {k: [] for k in variants}
+    for _ in range(blocks):
+        for name, (rows, cap) in variants.items():
+            model.opt.iterations = solved if cap is None else cap
+            elapsed = 0.0
+            for state, bounds in states:
+                mujoco.mj_setState(model, data, state, kind)
+                model.tendon_frictionloss[:] = bounds if rows else 0.0
+                start = time.process_time()
+                mujoco.mj_step(model, data, nstep=20)
+                elapsed += time.process_time() - start
+                iterations[name].append(int(data.solver_niter[0]))
+            times[name].append(elapsed / (20 * len(states)))
+    model.opt.iterations = solved
+    return {k: (1e6 * float(np.median(times[k])), float(np.mean(iterations[k])))
+            for k in variants}
 
 
 def main(argv=None) -> None:
@@ -142,9 +200,17 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=1500, help="control steps per policy")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policies", nargs="+", default=list(POLICIES))
+    p.add_argument("--cost", action="store_true",
+                   help="instead: time mj_step with and without the rows, Newton capped or not")
     args = p.parse_args(argv)
     if args.steps <= 0:
         p.error("--steps must be positive")
+    if args.cost:
+        print("| hover-bend, random actions | us per mj_step | Newton iterations (last substep) |")
+        print("|---|---|---|")
+        for name, (us, its) in solver_cost(seed=args.seed).items():
+            print(f"| {name} | {us:.1f} | {its:.2f} |")
+        return
     print(table(args.policies, args.steps, args.seed))
 
 

@@ -4,7 +4,10 @@ On the bench mount one tendon is wound in slowly and paid out again while the ot
 their pretension goal; the load cell at its spool (the rope's spring tension) is recorded
 against the spool position. With the capstan friction in the holes the loading curve lies
 above the unloading one; without it they coincide. ``python -m aecom_gym.studies.hysteresis`` prints
-the widths and writes ``docs/images/hysteresis.png``.
+the widths and writes ``docs/images/hysteresis.png``; ``--solver-iterations 2 3`` adds rows with
+MuJoCo's Newton solver stopped after that many iterations (which would make the rows cheaper,
+``python -m aecom_gym.studies.friction_sticking --cost``) to show what such a cap does to the
+friction.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ class Cycle:
 
 
 def cycle(mu: float | None = None, tendon: int = 0, refresh_steps: int = 1,
-          sample_dt: float = 0.01, tip_mass: float = 0.0) -> Cycle:
+          sample_dt: float = 0.01, tip_mass: float = 0.0,
+          solver_iterations: int | None = None) -> Cycle:
     """Wind ``tendon`` (0-3) in by ``STROKE`` at ``SPEED`` and out again, on the bench.
 
     Args:
@@ -75,8 +79,12 @@ def cycle(mu: float | None = None, tendon: int = 0, refresh_steps: int = 1,
             the env refreshes once per flight tick, 20 steps at its defaults).
         sample_dt: s between recorded samples.
         tip_mass: kg of payload.
+        solver_iterations: a cap on the Newton solver's iterations (None: the model's 100,
+            which it never reaches: it stops at MuJoCo's tolerance).
     """
     model = load_model(tip_mass, mount="bench")
+    if solver_iterations is not None:
+        model.opt.iterations = solver_iterations
     if mu is not None:
         model.numeric(COEFFICIENT).data[0] = mu
     data = mujoco.MjData(model)
@@ -164,7 +172,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/images/hysteresis.png"))
     parser.add_argument("--cost", action="store_true",
                         help="instead: time env.step with the friction on and off")
+    parser.add_argument("--solver-iterations", type=int, nargs="*", default=[],
+                        help="also cycle with the Newton solver capped at these iterations")
     args = parser.parse_args(argv)
+    if any(n < 1 for n in args.solver_iterations):
+        parser.error("--solver-iterations must be whole numbers >= 1")
     if args.cost:
         t = step_cost()
         print(f"env.step: friction on {1e6 * t['on']:.0f} us, off {1e6 * t['off']:.0f} us, "
@@ -172,9 +184,11 @@ def main(argv: list[str] | None = None) -> None:
         return
     mu = float(load_model().numeric(COEFFICIENT).data[0])
     cycles = {f"friction mu = {mu:g}": cycle(), "no friction": cycle(mu=0.0)}
+    capped = {f"friction mu = {mu:g}, Newton capped at {n}": cycle(solver_iterations=n)
+              for n in args.solver_iterations}
     print("| model | width max (N) | width mean (N) | peak tension (N) | bend gap max (deg) |")
     print("|---|---|---|---|---|")
-    for label, c in cycles.items():
+    for label, c in {**cycles, **capped}.items():
         top, mean = c.width()
         print(f"| {label} | {top:.2f} | {mean:.2f} | {c.tension.max():.1f} "
               f"| {np.degrees(c.bend_gap()):.2f} |")
