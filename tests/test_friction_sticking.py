@@ -62,7 +62,7 @@ def test_solver_cost_caps_the_iterations_it_names():
 
     cost = solver_cost(steps=6, blocks=1)
     assert list(cost) == ["no hole rows", "rows, 1 iteration", "rows, 2 iterations",
-                          "rows, solved"]
+                          "rows, tolerance 1e-3", "rows, solved"]
     assert cost["no hole rows"][1] == 1.0  # the finger linkage's equality row alone
     assert cost["rows, 1 iteration"][1] == 1.0
     assert 1.0 < cost["rows, 2 iterations"][1] <= 2.0

@@ -15,8 +15,8 @@ can save:
   slides faster than v" removes, and the share of those whose rope reverses or stops within
   the tick anyway (where the replacing force would push the wrong way);
 - **Newton iterations per substep**: the mean of MuJoCo's ``solver_niter``. With no hole rows
-  the solver needs one (the finger linkage's equality row alone); each further iteration is
-  one more change of the rows' stick/slide zones found (``--cost`` times them).
+  the solver needs one (the finger linkage's equality row alone); with them it iterates until
+  it has found which holes stick and which slide (``--cost`` times the iterations).
 
 Each row of the table is one rollout of hover-bend (``steps`` control steps from ``seed``,
 sensor noise and domain randomisation on) under random actions, as in training, or under a
@@ -28,8 +28,8 @@ env's own ``nstep`` call (``tests/test_friction_sticking.py`` checks it).
 
 ``--cost`` replays the states a random-action rollout visits (one control step of
 ``mj_step(nstep=20)`` from each, friction bounds as the env set them) with no hole rows, with
-the rows and Newton capped at 1 and 2 iterations, and with the rows as the env solves them
-(to MuJoCo's tolerance); CPU time, interleaved blocks, medians. The cap measures the rows'
+the rows and Newton capped at 1 and 2 iterations, with the rows and a tolerance of 1e-3 (the
+model's is 1e-8), and with the rows as the env solves them; CPU time, interleaved blocks, medians. The cap measures the rows'
 setup and an iteration's price; a capped solve is not the same physics (the hysteresis study's
 ``--solver-iterations``).
 """
@@ -173,14 +173,20 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
         mujoco.mj_getState(model, env.unwrapped.physics.inner.data, state, kind)
         states.append((state, model.tendon_frictionloss.copy()))
     env.close()
-    variants = {"no hole rows": (False, None), "rows, 1 iteration": (True, 1),
-                "rows, 2 iterations": (True, 2), "rows, solved": (True, None)}
-    data, solved = mujoco.MjData(model), model.opt.iterations
+    opt = model.opt
+    solved, tolerance = opt.iterations, opt.tolerance
+    # (hole rows on, iteration cap, Newton tolerance)
+    variants = {"no hole rows": (False, solved, tolerance),
+                "rows, 1 iteration": (True, 1, tolerance),
+                "rows, 2 iterations": (True, 2, tolerance),
+                "rows, tolerance 1e-3": (True, solved, 1e-3),
+                "rows, solved": (True, solved, tolerance)}
+    data = mujoco.MjData(model)
     times: dict[str, list[float]] = {k: [] for k in variants}
     iterations: dict[str, list[int]] = {k: [] for k in variants}
     for _ in range(blocks):
-        for name, (rows, cap) in variants.items():
-            model.opt.iterations = solved if cap is None else cap
+        for name, (rows, cap, tol) in variants.items():
+            opt.iterations, opt.tolerance = cap, tol
             elapsed = 0.0
             for state, bounds in states:
                 mujoco.mj_setState(model, data, state, kind)
@@ -190,7 +196,7 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
                 elapsed += time.process_time() - start
                 iterations[name].append(int(data.solver_niter[0]))
             times[name].append(elapsed / (20 * len(states)))
-    model.opt.iterations = solved
+    opt.iterations, opt.tolerance = solved, tolerance
     return {k: (1e6 * float(np.median(times[k])), float(np.mean(iterations[k])))
             for k in variants}
 
