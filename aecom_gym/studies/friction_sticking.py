@@ -29,9 +29,9 @@ env's own ``nstep`` call (``tests/test_friction_sticking.py`` checks it).
 ``--cost`` replays the states a random-action rollout visits (one control step of
 ``mj_step(nstep=20)`` from each, friction bounds as the env set them) with no hole rows, with
 the rows and Newton capped at 1 and 2 iterations, with the rows and a tolerance of 1e-3 (the
-model's is 1e-8), and with the rows as the env solves them; CPU time, interleaved blocks, medians. The cap measures the rows'
-setup and an iteration's price; a capped solve is not the same physics (the hysteresis study's
-``--solver-iterations``).
+model's is 1e-8), and with the rows as the env solves them; CPU time, interleaved blocks,
+medians. The cap measures the rows' setup and an iteration's price; a capped solve is not the
+same physics (the hysteresis study's ``--solver-iterations``).
 """
 
 from __future__ import annotations

@@ -1,10 +1,13 @@
 # PPO defaults per env ID (rl-baselines3-zoo style). Budgets are sized for a 2-core CPU:
-# minutes, not hours. The README reports what each budget reaches.
+# minutes, not hours. The README reports what each budget reaches. 8 envs of 256 steps: a
+# 2048-step rollout, on native vector env worlds that are cheaper per step the more share its
+# Python (docs/performance.md); 4 envs of 512 steps score 8-16 return lower on the benchmark's
+# seeds (docs/results.md).
 default: &default
   n_timesteps: 300000
-  n_envs: 4
+  n_envs: 8
   policy: MlpPolicy
-  n_steps: 512
+  n_steps: 256
   batch_size: 256
   n_epochs: 10
   gamma: 0.98
@@ -16,12 +19,8 @@ default: &default
   policy_kwargs: {log_std_init: -1.0, net_arch: {pi: [128, 128], vf: [128, 128]}}
   normalize: {norm_obs: true, norm_reward: true}
 
-# 8 envs of 256 steps: the same 2048-step rollout as 4 of 512, and the native vector env's
-# worlds cheaper per step (docs/performance.md); benchmarked on hover-bend, the quick start's ID
 AeCoM/hover-bend-v0:
   <<: *default
-  n_envs: 8
-  n_steps: 256
 
 AeCoM/circle-trace-v0:
   <<: *default
