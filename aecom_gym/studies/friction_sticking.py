@@ -26,10 +26,10 @@ env's own ``nstep`` call (``tests/test_friction_sticking.py`` checks it).
     python -m aecom_gym.studies.friction_sticking            # the table (about a minute)
     python -m aecom_gym.studies.friction_sticking --cost     # what the rows and iterations cost
 
-``--cost`` replays the states a random-action rollout visits (one control step of
-``mj_step(nstep=20)`` from each, friction bounds as the env set them) with no hole rows, with
-the rows and Newton capped at 1 and 2 iterations, with the rows and a tolerance of 1e-3 (the
-model's is 1e-8), and with the rows as the env solves them; CPU time, interleaved blocks,
+``--cost`` replays the states a random-action rollout visits (one control step from each,
+``mj_step(nstep=20)`` at the defaults, friction bounds as the env set them) with no hole rows,
+with the rows and Newton capped at 1 and 2 iterations, with the rows and a tolerance of 1e-3
+(the model's is 1e-8), and with the rows as the env solves them; CPU time, interleaved blocks,
 medians. The cap measures the rows' setup and an iteration's price; a capped solve is not the
 same physics (the hysteresis study's ``--solver-iterations``).
 """
@@ -161,18 +161,16 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
     ``--cost``, on the states of ``steps`` random-action control steps of hover-bend."""
     import time
 
+    from aecom_gym.studies.speed_split import visited_states
+
     env = gym.make("AeCoM/hover-bend-v0")
-    model = env.unwrapped.physics.inner.model
+    model = env.unwrapped.model  # the env's own copy: the variants below may edit it
+    substeps = int(round(env.unwrapped.dt / model.opt.timestep))
     env.action_space.seed(seed)
     env.reset(seed=seed)
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    states = []
-    for _ in range(steps):
-        env.step(env.action_space.sample())
-        state = np.empty(mujoco.mj_stateSize(model, kind))
-        mujoco.mj_getState(model, env.unwrapped.physics.inner.data, state, kind)
-        states.append((state, model.tendon_frictionloss.copy()))
+    states = visited_states(env, env.action_space.sample, steps)
     env.close()
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
     opt = model.opt
     solved, tolerance = opt.iterations, opt.tolerance
     # (hole rows on, iteration cap, Newton tolerance)
@@ -192,11 +190,10 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
                 mujoco.mj_setState(model, data, state, kind)
                 model.tendon_frictionloss[:] = bounds if rows else 0.0
                 start = time.process_time()
-                mujoco.mj_step(model, data, nstep=20)
+                mujoco.mj_step(model, data, nstep=substeps)
                 elapsed += time.process_time() - start
                 iterations[name].append(int(data.solver_niter[0]))
-            times[name].append(elapsed / (20 * len(states)))
-    opt.iterations, opt.tolerance = solved, tolerance
+            times[name].append(elapsed / (substeps * len(states)))
     return {k: (1e6 * float(np.median(times[k])), float(np.mean(iterations[k])))
             for k in variants}
 

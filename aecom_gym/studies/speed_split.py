@@ -86,19 +86,31 @@ def _instrument(env) -> _Exclusive:
     return ex
 
 
+def visited_states(env, act, steps: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """After each of ``steps`` steps of ``env`` (one world) under the actions ``act()``
+    returns: (the ``mjSTATE_INTEGRATION`` state, the hole-friction bounds the env set), where a
+    replay of the env's physics starts (``mj_setState``, then ``mj_step(nstep=substeps)``)."""
+    u = env.unwrapped
+    m, d = u.model, u.data
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = []
+    for _ in range(steps):
+        env.step(act())
+        s = np.empty(mujoco.mj_stateSize(m, kind))
+        mujoco.mj_getState(m, d, s, kind)
+        states.append((s, m.tendon_frictionloss.copy()))
+    return states
+
+
 def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, float]:
     """(s per step of the substeps with the friction bounds the env set, s per step with them
     zeroed), on states the env visits (one world)."""
     u = env.unwrapped
-    m, d = u.model, u.data
+    m = u.model
     substeps = int(round(u.dt / m.opt.timestep))
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    states = []
-    for _ in range(steps):
-        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-        s = np.empty(mujoco.mj_stateSize(m, kind))
-        mujoco.mj_getState(m, d, s, kind)
-        states.append((s, m.tendon_frictionloss.copy()))
+    states = visited_states(
+        env, lambda: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32), steps)
     scratch, times = mujoco.MjData(m), [0.0, 0.0]
     saved = m.tendon_frictionloss.copy()
     for s, loss in states:
