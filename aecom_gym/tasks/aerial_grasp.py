@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from aecom_gym.kernels import kernel
 from aecom_gym.model import build_spec
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import number
@@ -189,7 +191,7 @@ class AerialGraspTask(Task):
             return staged_reward(view.grasp_position, obj, view.finger_opening / _finger_open(),
                                  grasped, lift)
         return {
-            "reach": np.exp(-dist2 / REACH_SCALE**2),
+            "reach": gaussian_falloff(dist2, REACH_SCALE**2),
             "grasp": GRASP_REWARD * grasped,
             "lift": np.where(grasped, lift, 0.0),
         }
@@ -227,11 +229,37 @@ def staged_reward(grasp: np.ndarray, obj: np.ndarray, opening: np.ndarray, grasp
         grasped: (N,) both fingers on the cube.
         lifted: (N,) the cube's height over the lift height, clipped to [0, 1].
     """
-    gap = obj - grasp
-    xy = np.hypot(gap[:, 0], gap[:, 1])
-    goal_z = STAGED_GRASP_Z + STAGED_APPROACH_Z * np.tanh(xy / STAGED_XY_SCALE)
-    d = np.sqrt(xy * xy + (gap[:, 2] + goal_z) ** 2)
-    o = np.clip(opening, 0.0, 1.0)
-    near = np.exp(-(d / STAGED_ALIGN_SCALE) ** 2)
-    return {"reach": 1.0 - np.tanh(d / STAGED_REACH_SCALE), "align": o * near,
-            "close": (1.0 - o) * near, "grasp": 2.0 * grasped, "lift": 2.0 * grasped * lifted}
+    out = np.empty((3, len(grasp)))
+    _staged_shape(np.ascontiguousarray(grasp, dtype=float), np.ascontiguousarray(obj, float),
+                  np.ascontiguousarray(opening, dtype=float), out)
+    reach, align, close = out
+    return {"reach": reach, "align": align, "close": close, "grasp": 2.0 * grasped,
+            "lift": 2.0 * grasped * lifted}
+
+
+# transcendental functions in kernels, not numpy: numpy's exp and tanh take a SIMD path chosen
+# by the CPU (AVX-512 or not) that rounds differently, and a reward should not depend on the host
+
+
+@kernel
+def gaussian_falloff(dist2, scale2):
+    """``exp(-dist2 / scale2)`` of squared distances (N,) m^2 over a squared scale m^2."""
+    out = np.empty(dist2.shape[0])
+    for n in range(dist2.shape[0]):
+        out[n] = math.exp(-dist2[n] / scale2)
+    return out
+
+
+@kernel
+def _staged_shape(grasp, obj, opening, out):
+    """``staged_reward``'s reach, align and close terms into ``out`` (3, N)."""
+    for n in range(grasp.shape[0]):
+        gx, gy, gz = obj[n, 0] - grasp[n, 0], obj[n, 1] - grasp[n, 1], obj[n, 2] - grasp[n, 2]
+        xy = math.hypot(gx, gy)
+        goal_z = STAGED_GRASP_Z + STAGED_APPROACH_Z * math.tanh(xy / STAGED_XY_SCALE)
+        d = math.sqrt(xy * xy + (gz + goal_z) ** 2)
+        o = min(max(opening[n], 0.0), 1.0)
+        near = math.exp(-(d / STAGED_ALIGN_SCALE) ** 2)
+        out[0, n] = 1.0 - math.tanh(d / STAGED_REACH_SCALE)
+        out[1, n] = o * near
+        out[2, n] = (1.0 - o) * near
