@@ -365,7 +365,7 @@ class FrictionalPhysics:
         # the backends expose no tendon velocity: a (N, ntendon) view of their own; their own
         # arrays are bound too (a lookup through __getattr__ costs ~0.5 us, ~20 a step)
         inner = self.inner
-        for name in inner.fields:
+        for name in (*inner.fields, "warnings"):
             setattr(self, name, getattr(inner, name))
         self._ten_velocity = (inner.data.ten_velocity[None] if hasattr(inner, "data")
                               else inner.batch.bind("ten_velocity"))

@@ -28,6 +28,24 @@ def rope_tension(length: np.ndarray, rest_length: np.ndarray | float,
 
 
 @kernel
+def rope_tensions(ten_length, ropes, rest_length, stiffness, out):
+    """``rope_tension`` of N worlds' ropes at once, into ``out`` (N, 4) N.
+
+    Args:
+        ten_length: (N, ntendon) m, every tendon's length.
+        ropes: (4,) the ropes' tendon ids (their columns of ``ten_length``).
+        rest_length: (4,) m, L0.
+        stiffness: (N, 4) N/m, k of each world's ropes.
+    """
+    for n in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            stretch = ten_length[n, ropes[i]] - rest_length[i]
+            # max(stretch, 0) as numpy's: a NaN stays NaN (a diverged world shows as one)
+            out[n, i] = stiffness[n, i] * (stretch if stretch > 0.0 or stretch != stretch
+                                           else 0.0)
+
+
+@kernel
 def slew(current: float, target: float, max_step: float) -> float:
     """``current`` moved toward ``target`` by at most ``max_step`` (a servo's speed limit over
     one tick): the one slew law, of every servo model."""

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 import pytest
 
-from aecom_gym import friction
+from aecom_gym import friction, tendons
 from aecom_gym import kinematics as kin
 from aecom_gym.envs import health
 from aecom_gym.kernels import quat
@@ -124,14 +124,42 @@ def test_pcc_tip_position_kernel_matches_numpy(alpha):
     np.testing.assert_allclose(out, kin.pcc_tip_position(alpha, beta, 0.25), atol=1e-15)
 
 
-def test_runaway_flags_nan_speed_and_range():
-    qpos, qvel = np.zeros((4, 3)), np.zeros((4, 2))
+def test_runaway_flags_nan_speed_range_and_new_warnings():
+    qpos, qvel = np.zeros((5, 3)), np.zeros((5, 2))
     qvel[1, 0] = 2e3
     qpos[2, 1] = 5.0
     qvel[3, 1] = np.nan
-    out = np.empty(4, dtype=bool)
-    health.runaway(qpos, qvel, np.array([1]), np.array([-1.0]), np.array([1.0]), out)
-    assert out.tolist() == [False, True, True, True]
+    warnings = np.zeros((5, 8), dtype=np.int32)
+    warnings[4, 3] = 2  # world 4 raised a warning since its reset; world 0 had one before
+    warnings[0, 1] = 1
+    warnings0 = np.array([1, 0, 0, 0, 1])
+    out = np.empty(5, dtype=bool)
+    health.runaway(qpos, qvel, np.array([1]), np.array([-1.0]), np.array([1.0]), warnings,
+                   warnings0, out)
+    assert out.tolist() == [False, True, True, True, True]
+
+
+def test_rope_tensions_are_the_rope_law_with_nan_kept():
+    rng = np.random.default_rng(3)
+    lengths = rng.uniform(0.2, 0.3, (3, 7))
+    lengths[2, 5] = np.nan  # a diverged world's tendon
+    ropes, rest = np.array([1, 2, 5, 6]), np.full(4, 0.25)
+    k = rng.uniform(5e3, 2e4, (3, 4))
+    out = np.empty((3, 4))
+    tendons.rope_tensions(lengths, ropes, rest, k, out)
+    expected = tendons.rope_tension(lengths[:, ropes], rest, k)
+    np.testing.assert_array_equal(out, expected)  # bit for bit, NaN where numpy has NaN
+    assert np.isnan(out[2, 2]) and (out == 0.0).any() and (out > 0.0).any()
+
+
+def test_clip_finite_clips_in_place_and_flags_nan_and_inf():
+    from aecom_gym.tasks.actions import clip_finite
+    a = np.array([2.0, -3.0, 0.5, -0.0, 1.0])
+    assert clip_finite(a)
+    assert a.tolist() == [1.0, -1.0, 0.5, 0.0, 1.0] and np.signbit(a[3])
+    for bad in (np.nan, np.inf, -np.inf):
+        b = np.array([0.2, bad, 4.0])
+        assert not clip_finite(b)
 
 
 def test_crashed_conditions():

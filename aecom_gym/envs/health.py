@@ -13,15 +13,21 @@ MAX_SPEED = 1e3
 
 
 @kernel
-def runaway(qpos, qvel, limited_qpos, lo, hi, out):
-    """``out`` (N,) bool: a velocity at or above ``MAX_SPEED`` (or NaN) or a limited joint
-    (its qpos addresses ``limited_qpos``) outside [``lo``, ``hi``] (or NaN)."""
+def runaway(qpos, qvel, limited_qpos, lo, hi, warnings, warnings0, out):
+    """``out`` (N,) bool: a velocity at or above ``MAX_SPEED`` (or NaN), a limited joint (its
+    qpos addresses ``limited_qpos``) outside [``lo``, ``hi``] (or NaN), or more MuJoCo warnings
+    than at reset: ``warnings`` (N, nwarning) the counters now, ``warnings0`` (N,) their total
+    at reset."""
     for n in range(qpos.shape[0]):
-        bad = False
-        for i in range(qvel.shape[1]):
-            if not abs(qvel[n, i]) < MAX_SPEED:
-                bad = True
-                break
+        raised = 0
+        for i in range(warnings.shape[1]):
+            raised += warnings[n, i]
+        bad = raised > warnings0[n]
+        if not bad:
+            for i in range(qvel.shape[1]):
+                if not abs(qvel[n, i]) < MAX_SPEED:
+                    bad = True
+                    break
         if not bad:
             for j in range(limited_qpos.shape[0]):
                 q = qpos[n, limited_qpos[j]]

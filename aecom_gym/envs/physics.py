@@ -14,6 +14,7 @@ array              meaning
 ``site_xpos``      (N, nsite, 3), derived
 ``site_xmat``      (N, nsite, 9), derived
 ``ten_length``     (N, ntendon), derived
+``warnings``       (N, nwarning) int, MuJoCo's warning counters of each world, live
 =================  ======================================================================
 
 Derived fields are those of the last physics step, one substep behind the state, as after
@@ -76,6 +77,7 @@ class SingleWorld:
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
         self._warnings = data.warning.number  # a live view, read once
+        self.warnings = self._warnings[None]
 
     def step(self, worlds: np.ndarray, nstep: int,
              skip_contacts: np.ndarray | None = None) -> None:
@@ -137,6 +139,7 @@ class BatchedWorlds:
         self._state_size = mujoco.mj_stateSize(models[0], mujoco.mjtState.mjSTATE_INTEGRATION)
         self._models = models
         self._opts = [m.opt for m in models]
+        self.warnings = self.batch.warning[:, :, 1]  # live: (nsim, nwarning, (lastinfo, number))
 
     def step(self, worlds: np.ndarray, nstep: int,
              skip_contacts: np.ndarray | None = None) -> None:
@@ -153,7 +156,7 @@ class BatchedWorlds:
         return self.batch.bind(name)
 
     def warning_counts(self) -> np.ndarray:
-        return self.batch.warning[:, :, 1].sum(axis=1)  # (nsim, nwarning, (lastinfo, number))
+        return self.warnings.sum(axis=1)
 
     def load(self, world: int, data: mujoco.MjData) -> None:
         # the world's integration state becomes data's; its derived fields are recomputed by the

@@ -48,7 +48,7 @@ from aecom_gym.model_params import apply_model_params, load_model_params, shift_
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import integer, mass_or_range, number
 from aecom_gym.tasks.observation import layout_of
-from aecom_gym.tendons import rope_tension
+from aecom_gym.tendons import rope_tensions
 from aecom_gym.wind import Wind, wind_config
 
 #: the sensors the sensor model reads, by name (gathered with one index per step)
@@ -319,8 +319,10 @@ class SimPlant:
     # ----------------------------------------------------------------- readings
     def tensions(self) -> np.ndarray:
         """(N, 4) rope tensions: the force MuJoCo applies (as ``Robot.tensions``)."""
-        lengths = self.physics.ten_length[:, self.robot.ids.tendons]
-        return rope_tension(lengths, self.robot.params.rest_length, self.state.tendon_k)
+        out = np.empty((self.num_worlds, 4))
+        rope_tensions(self.physics.ten_length, self.robot.ids.tendons,
+                      self.robot.params.rest_length, self.state.tendon_k, out)
+        return out
 
     def uav_position(self) -> np.ndarray | None:
         """(N, 3) m, the UAV positions (ground truth); None on the bench mount."""
@@ -360,8 +362,8 @@ class SimPlant:
         ph, scene = self.physics, self.scene
         out = np.empty(self.num_worlds, dtype=bool)
         health.runaway(ph.qpos, ph.qvel, scene.limited_qpos, scene.limited_lo,
-                       scene.limited_hi, out)
-        return (ph.warning_counts() > self.state.warnings0) | out
+                       scene.limited_hi, ph.warnings, self.state.warnings0, out)
+        return out
 
     def crashed(self, tension: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
         """(N,) a tendon above the structural limit, or the UAV below the ground clearance,

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aecom_gym.kernels import kernel
+
 ACTION_MODES = ("arm", "arm+setpoint", "rotors", "ctbr")
 LEADING = {"arm": 0, "arm+setpoint": 3, "rotors": 4, "ctbr": 4}
 
@@ -106,14 +108,31 @@ class ActionMap:
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape} in mode {self.mode!r}, "
                              f"got {a.shape}")
-        finite = np.isfinite(a)
-        if not finite.all():
+        if not clip_finite(a.reshape(-1)):  # in place: a is a fresh copy
+            a = np.array(action, dtype=np.float64)  # the message quotes it unclipped
+            finite = np.isfinite(a)
             if num_worlds is None:
                 raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
             bad = int(np.flatnonzero(~finite.all(axis=1))[0])
             raise ValueError(f"action of world {bad} must be finite (no NaN or inf), "
                              f"got {a[bad].tolist()}")
-        return np.maximum(np.minimum(a, 1.0, out=a), -1.0, out=a)  # a is a fresh copy
+        return a
+
+
+@kernel
+def clip_finite(a) -> bool:
+    """Clip the flat array ``a`` to [-1, 1] in place; whether every entry is finite (a NaN is
+    left as it is)."""
+    finite = True
+    for i in range(a.shape[0]):
+        x = a[i]
+        if not abs(x) < np.inf:
+            finite = False
+        elif x > 1.0:
+            a[i] = 1.0
+        elif x < -1.0:
+            a[i] = -1.0
+    return finite
 
 
 def gripper_closure(opening, gripper_range) -> np.ndarray:
