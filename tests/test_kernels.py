@@ -162,6 +162,23 @@ def test_clip_finite_clips_in_place_and_flags_nan_and_inf():
         assert not clip_finite(b)
 
 
+def test_shape_offset_bounds_speed_and_acceleration():
+    from aecom_gym.tasks import setpoint as sp
+    dt = 0.02
+    command = np.array([[0.3, -0.3, 0.0], [0.01, 0.0, 0.0]])
+    offset, rate = np.zeros((2, 3)), np.zeros((2, 3))
+    rates = []
+    for _ in range(200):
+        before = rate.copy()
+        sp.shape_offset(command, offset, rate, dt)
+        assert np.all(np.abs(rate - before) <= sp.SETPOINT_ACCEL * dt + 1e-15)
+        rates.append(rate.copy())
+    rates = np.array(rates)
+    assert np.abs(rates).max() == pytest.approx(sp.SETPOINT_SPEED)  # the far command cruises
+    np.testing.assert_allclose(offset, command, atol=1e-4)  # and both arrive
+    assert np.abs(rates[:, 1]).max() < sp.SETPOINT_SPEED  # the near one never needs full speed
+
+
 def test_crashed_conditions():
     tension = np.array([[1.0] * 4, [200.0, 0, 0, 0], [1.0] * 4, [1.0] * 4, [1.0] * 4])
     qpos = np.zeros((5, 7))

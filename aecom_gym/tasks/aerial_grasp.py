@@ -148,10 +148,10 @@ class AerialGraspTask(Task):
     def measured_object(self, view) -> np.ndarray:
         """(N, 3) m, the object's motion capture: ``object_latency_steps`` steps old, noisy.
         Call once per observation (it advances the link)."""
-        samples = self.state.object_samples
-        samples[:, :-1] = samples[:, 1:]
-        samples[:, -1] = view.object_position
-        return samples[:, 0] + self.state.object_noise
+        out = np.empty((self.ctx.num_worlds, 3))
+        _motion_capture(self.state.object_samples, view.object_position,
+                        self.state.object_noise, out)
+        return out
 
     def place(self, w, model, data) -> None:
         xy = self.state.object_xy[w]
@@ -173,28 +173,20 @@ class AerialGraspTask(Task):
     def observation(self, view) -> np.ndarray:
         obj = self.measured_object(view)
         # the fingers as the robot reports them, commanded (the reward reads the true opening)
-        return np.concatenate([obj - view.estimate.tip_world_imu_pcc,
-                               self._object_height(obj)[:, None],
-                               view.finger_command[:, None]], axis=1)
+        out = np.empty((self.ctx.num_worlds, 5))
+        _observation(obj, view.estimate.tip_world_imu_pcc, view.finger_command, out)
+        return out
 
     def reward(self, view) -> dict[str, np.ndarray]:
-        st, obj = self.state, view.object_position
-        gap = view.grasp_position - obj
-        dist2 = (gap * gap).sum(axis=1)
-        grasped = self._grasped(view)
-        height = self._object_height(obj)
-        lifted = grasped & (height >= self.lift_height)
-        st.held_time = np.where(lifted, st.held_time + self.ctx.dt, 0.0)
-        st.succeeded |= lifted & (st.held_time >= self.hold_time - 1e-9)
-        lift = np.clip(height / self.lift_height, 0.0, 1.0)
+        st = self.state
+        t = np.empty((5, self.ctx.num_worlds))  # reach, grasp, lift, grasped, lift fraction
+        _dense_terms(view.grasp_position, view.object_position, view.finger_contacts,
+                     self.lift_height, self.hold_time, self.ctx.dt, st.held_time, st.succeeded,
+                     t)
         if self.reward_kind == "staged":
-            return staged_reward(view.grasp_position, obj, view.finger_opening / _finger_open(),
-                                 grasped, lift)
-        return {
-            "reach": gaussian_falloff(dist2, REACH_SCALE**2),
-            "grasp": GRASP_REWARD * grasped,
-            "lift": np.where(grasped, lift, 0.0),
-        }
+            return staged_reward(view.grasp_position, view.object_position,
+                                 view.finger_opening / _finger_open(), t[3], t[4])
+        return {"reach": t[0], "grasp": t[1], "lift": t[2]}
 
     def info(self, view) -> dict[str, np.ndarray]:
         obj = view.object_position
@@ -242,12 +234,51 @@ def staged_reward(grasp: np.ndarray, obj: np.ndarray, opening: np.ndarray, grasp
 
 
 @kernel
-def gaussian_falloff(dist2, scale2):
-    """``exp(-dist2 / scale2)`` of squared distances (N,) m^2 over a squared scale m^2."""
-    out = np.empty(dist2.shape[0])
-    for n in range(dist2.shape[0]):
-        out[n] = math.exp(-dist2[n] / scale2)
-    return out
+def _dense_terms(grasp, obj, contacts, lift_height, hold_time, dt, held_time, succeeded, out):
+    """The dense reward's terms into ``out`` (5, N): reach ``exp(-(d / REACH_SCALE)^2)`` of
+    the grasp point's distance ``d`` from the object, grasp ``GRASP_REWARD`` while both
+    fingers touch it, lift (its height over ``lift_height``, clipped to [0, 1], while grasped);
+    then whether it is grasped (1 or 0) and the clipped lift fraction. Advances the time the
+    object has been held lifted and the success flags (N,), in place."""
+    scale2 = REACH_SCALE**2
+    for n in range(grasp.shape[0]):
+        g0, g1, g2 = grasp[n, 0] - obj[n, 0], grasp[n, 1] - obj[n, 1], grasp[n, 2] - obj[n, 2]
+        grasped = contacts[n, 0] > 0 and contacts[n, 1] > 0
+        height = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
+        lifted = grasped and height >= lift_height
+        held_time[n] = held_time[n] + dt if lifted else 0.0
+        if lifted and held_time[n] >= hold_time - 1e-9:
+            succeeded[n] = True
+        lift = min(max(height / lift_height, 0.0), 1.0)
+        out[0, n] = math.exp(-(g0 * g0 + g1 * g1 + g2 * g2) / scale2)
+        out[1, n] = GRASP_REWARD if grasped else 0.0
+        out[2, n] = lift if grasped else 0.0
+        out[3, n] = 1.0 if grasped else 0.0
+        out[4, n] = lift
+
+
+@kernel
+def _motion_capture(samples, position, noise, out):
+    """Push each world's object ``position`` (N, 3) into its latency link ``samples`` (N,
+    slots, 3), in place; ``out`` (N, 3) the oldest sample plus ``noise`` (N, 3)."""
+    for n in range(samples.shape[0]):
+        for k in range(samples.shape[1] - 1):
+            for i in range(3):
+                samples[n, k, i] = samples[n, k + 1, i]
+        for i in range(3):
+            samples[n, -1, i] = position[n, i]
+            out[n, i] = samples[n, 0, i] + noise[n, i]
+
+
+@kernel
+def _observation(obj, tip_estimate, finger_command, out):
+    """``out`` (N, 5): the measured object less the IMU-PCC tip estimate (m, world), its
+    height over the table (m), the commanded finger opening (m)."""
+    for n in range(obj.shape[0]):
+        for i in range(3):
+            out[n, i] = obj[n, i] - tip_estimate[n, i]
+        out[n, 3] = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
+        out[n, 4] = finger_command[n]
 
 
 @kernel

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
+from aecom_gym.kernels import kernel
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import number
 from aecom_gym.tasks.rewards import tracking_reward
@@ -71,46 +73,35 @@ class CircleTraceTask(Task):
         st.phase0[w] = rng.uniform(-np.pi, np.pi)
         st.sq_err_sum[w], st.n_err[w] = 0.0, 0
 
-    def _phase(self, time: np.ndarray) -> np.ndarray:
-        return self.state.phase0 + 2 * np.pi * time / self.period
-
     def update(self, time, rngs, only=None):
         st, n = self.state, self.ctx.num_worlds
-        w = np.pi / self.period  # UAV sway at half the circle's angular rate
-        phi = self._phase(time)
-        sway, sway_rate = np.zeros((n, 3)), np.zeros((n, 3))
-        sway[:, 0] = self.uav_amplitude * np.sin(w * time)
-        sway_rate[:, 0] = self.uav_amplitude * w * np.cos(w * time)
-        if self.plane == "vertical":
-            # the arm has 2 DOF and cannot shorten: the UAV carries the circle's vertical part
-            sway[:, 2] = self.radius * np.sin(phi)
-            sway_rate[:, 2] = self.radius * np.cos(phi) * 2 * np.pi / self.period
-        st.target = st.start_setpoint + self._centre_offset
-        st.target[:, 0] += self.radius * np.cos(phi)
-        st.target[:, self._second_axis] += self.radius * np.sin(phi)
-        return st.start_setpoint + sway, sway_rate
+        setpoint, setpoint_rate = np.empty((n, 3)), np.empty((n, 3))
+        _reference(time, st.phase0, st.start_setpoint, self._centre_offset, self.radius,
+                   self.period, self.uav_amplitude, self.plane == "vertical",
+                   self._second_axis, st.target, setpoint, setpoint_rate)
+        return setpoint, setpoint_rate
 
     def observation(self, view) -> np.ndarray:
-        phi = self._phase(view.time)
-        return np.concatenate([self.state.target - view.estimate.tip_world_imu_pcc,
-                               np.sin(phi)[:, None], np.cos(phi)[:, None]], axis=1)
-
-    def _tip_error(self, view) -> np.ndarray:
-        e = view.tip_position - self.state.target
-        return np.sqrt((e * e).sum(axis=1))
+        out = np.empty((self.ctx.num_worlds, 5))
+        _observation(view.time, self.state.phase0, self.period, self.state.target,
+                     view.estimate.tip_world_imu_pcc, out)
+        return out
 
     def reward(self, view) -> dict[str, np.ndarray]:
-        st = self.state
-        e = self._tip_error(view)
-        st.sq_err_sum += e * e
-        st.n_err += 1
-        return {"tracking": tracking_reward(e, *TRACKING_SCALES)}
+        return {"tracking": tracking_reward(self._tip_error(view, True)[0], *TRACKING_SCALES)}
 
     def info(self, view) -> dict[str, np.ndarray]:
+        e, rms = self._tip_error(view, False)
+        return {"tip_error_mm": 1e3 * e, "tip_rms_mm": 1e3 * rms,
+                "target": self.state.target.copy()}
+
+    def _tip_error(self, view, accumulate: bool) -> np.ndarray:
+        """(2, N) m: the tip's distance from the reference point, and its RMS over the
+        episode's reward steps (``accumulate``: this is one)."""
         st = self.state
-        e = self._tip_error(view)
-        rms = np.sqrt(np.divide(st.sq_err_sum, st.n_err, out=e * e, where=st.n_err > 0))
-        return {"tip_error_mm": 1e3 * e, "tip_rms_mm": 1e3 * rms, "target": st.target.copy()}
+        out = np.empty((2, self.ctx.num_worlds))
+        _tip_error(view.tip_position, st.target, st.sq_err_sum, st.n_err, accumulate, out)
+        return out
 
     def markers(self, view):
         st = self.state
@@ -123,3 +114,53 @@ class CircleTraceTask(Task):
             markers.append((mujoco.mjtGeom.mjGEOM_SPHERE, [0.002, 0, 0],
                             centre + self.radius * ring, [0.9, 0.9, 0.9, 0.6]))
         return markers
+
+
+@kernel
+def _reference(time, phase0, start, centre_offset, radius, period, amplitude, vertical,
+               second_axis, target, setpoint, setpoint_rate):
+    """Each world's reference point ``target`` (N, 3) m at ``time`` (N,) s, and the UAV set
+    point (N, 3) m and its rate (m/s): the start set point swaying along x at half the circle's
+    angular rate (and, in the vertical plane, carrying the circle's vertical part, which the
+    2-DOF arm cannot reach by shortening)."""
+    w = math.pi / period
+    for n in range(time.shape[0]):
+        phi = phase0[n] + 2 * math.pi * time[n] / period
+        for i in range(3):
+            target[n, i] = start[n, i] + centre_offset[i]
+            setpoint[n, i] = start[n, i]
+            setpoint_rate[n, i] = 0.0
+        setpoint[n, 0] += amplitude * math.sin(w * time[n])
+        setpoint_rate[n, 0] = amplitude * w * math.cos(w * time[n])
+        if vertical:
+            setpoint[n, 2] += radius * math.sin(phi)
+            setpoint_rate[n, 2] = radius * math.cos(phi) * 2 * math.pi / period
+        target[n, 0] += radius * math.cos(phi)
+        target[n, second_axis] += radius * math.sin(phi)
+
+
+@kernel
+def _observation(time, phase0, period, target, tip_estimate, out):
+    """``out`` (N, 5): the target less the IMU-PCC tip estimate (m, world), then the sine and
+    cosine of the reference's phase at ``time``."""
+    for n in range(time.shape[0]):
+        phi = phase0[n] + 2 * math.pi * time[n] / period
+        for i in range(3):
+            out[n, i] = target[n, i] - tip_estimate[n, i]
+        out[n, 3] = math.sin(phi)
+        out[n, 4] = math.cos(phi)
+
+
+@kernel
+def _tip_error(tip, target, sq_err_sum, n_err, accumulate, out):
+    """``out[0]`` (N,) m: the true tip's distance from the reference point, ``out[1]`` its RMS
+    over the episode's reward steps so far (the distance itself before the first); with
+    ``accumulate`` (a reward step) the distance joins the running sum of squares first."""
+    for n in range(tip.shape[0]):
+        e0, e1, e2 = tip[n, 0] - target[n, 0], tip[n, 1] - target[n, 1], tip[n, 2] - target[n, 2]
+        e = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if accumulate:
+            sq_err_sum[n] += e * e
+            n_err[n] += 1
+        out[0, n] = e
+        out[1, n] = math.sqrt(sq_err_sum[n] / n_err[n]) if n_err[n] > 0 else math.sqrt(e * e)

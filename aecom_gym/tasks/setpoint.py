@@ -8,14 +8,15 @@ flipping its command every step cannot demand flips of the UAV. Per axis:
 
 from __future__ import annotations
 
-import numpy as np
+from aecom_gym.kernels import kernel
 
 SETPOINT_SPEED = 0.5  # m/s: a gentle indoor approach speed
 SETPOINT_ACCEL = 2.0  # m/s^2: well inside the UAV's thrust margin
 SETPOINT_GAIN = 4.0  # 1/s: speed command per m of remaining offset
 
 
-def shape_offset(command: np.ndarray, offset: np.ndarray, rate: np.ndarray, dt: float) -> None:
+@kernel
+def shape_offset(command, offset, rate, dt) -> None:
     """Advance the shaped offset by one control step of ``dt`` s, in place.
 
     Args:
@@ -23,6 +24,10 @@ def shape_offset(command: np.ndarray, offset: np.ndarray, rate: np.ndarray, dt: 
         offset: (N, 3) m, the shaped offset (updated).
         rate: (N, 3) m/s, its velocity (updated).
     """
-    v_des = np.clip(SETPOINT_GAIN * (command - offset), -SETPOINT_SPEED, SETPOINT_SPEED)
-    rate += np.clip(v_des - rate, -SETPOINT_ACCEL * dt, SETPOINT_ACCEL * dt)
-    offset += rate * dt
+    max_change = SETPOINT_ACCEL * dt
+    for n in range(offset.shape[0]):
+        for i in range(3):
+            v_des = min(max(SETPOINT_GAIN * (command[n, i] - offset[n, i]), -SETPOINT_SPEED),
+                        SETPOINT_SPEED)
+            rate[n, i] += min(max(v_des - rate[n, i], -max_change), max_change)
+            offset[n, i] += rate[n, i] * dt

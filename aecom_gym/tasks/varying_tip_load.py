@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from aecom_gym import kinematics as kin
+from aecom_gym.kernels import kernel
 from aecom_gym.tasks.rewards import tracking_reward
 from aecom_gym.tasks.state import per_world
 from aecom_gym.tasks.targets import BendState, BendTargetTask
@@ -37,22 +39,45 @@ class VaryingTipLoadTask(BendTargetTask):
         return np.concatenate([t, t - view.estimate.tip_base_imu_pcc], axis=1)
 
     def reward(self, view) -> dict[str, np.ndarray]:
-        e = _norm(view.tip_in_base - self.state.target)
-        return {"tracking": tracking_reward(e, *TRACKING_SCALES)}
+        return {"tracking": tracking_reward(self._errors(view)[0], *TRACKING_SCALES)}
 
     def info(self, view) -> dict[str, np.ndarray]:
-        true, est = view.tip_position, view.estimate
-        return {
-            "tip_error_mm": 1e3 * _norm(view.tip_in_base - self.state.target),
-            "imu_pcc_error_mm": 1e3 * _norm(est.tip_world_imu_pcc - true),
-            "tendon_pcc_error_mm": 1e3 * _norm(est.tip_world_tendon_pcc - true),
-        }
+        e = 1e3 * self._errors(view)
+        return {"tip_error_mm": e[0], "imu_pcc_error_mm": e[1], "tendon_pcc_error_mm": e[2]}
+
+    def _errors(self, view) -> np.ndarray:
+        """(3, N) m: the true tip's distance from the target, and each estimate's (IMU-PCC,
+        tendon-PCC) from the true tip."""
+        est = view.estimate
+        out = np.empty((3, self.ctx.num_worlds))
+        _errors(view.tip_position, view.arm_base_position, view.arm_base_rotation,
+                self.state.target, est.tip_world_imu_pcc, est.tip_world_tendon_pcc, out)
+        return out
 
     def markers(self, view):
         target = view.arm_base_position[0] + view.arm_base_rotation[0] @ self.state.target[0]
         return [(mujoco.mjtGeom.mjGEOM_SPHERE, [0.007, 0, 0], target, [0.1, 0.9, 0.1, 1])]
 
 
-def _norm(v: np.ndarray) -> np.ndarray:
-    """(N,) Euclidean norms of the rows of v (row by row: no BLAS)."""
-    return np.sqrt((v * v).sum(axis=1))
+@kernel
+def _errors(tip, base_position, base_rotation, target, imu_estimate, tendon_estimate, out):
+    """``out`` (3, N) m: the tip's (N, 3) distance from ``target`` (N, 3) in the arm base frame
+    (``base_position`` (N, 3), ``base_rotation`` (N, 3, 3), world), then the distances of the
+    two estimates (N, 3) from it, in the world."""
+    for n in range(tip.shape[0]):
+        e2 = 0.0
+        imu2 = 0.0
+        tendon2 = 0.0
+        for i in range(3):
+            in_base = 0.0  # R^T (tip - base), row i
+            for j in range(3):
+                in_base += base_rotation[n, j, i] * (tip[n, j] - base_position[n, j])
+            d = in_base - target[n, i]
+            e2 += d * d
+            d = imu_estimate[n, i] - tip[n, i]
+            imu2 += d * d
+            d = tendon_estimate[n, i] - tip[n, i]
+            tendon2 += d * d
+        out[0, n] = math.sqrt(e2)
+        out[1, n] = math.sqrt(imu2)
+        out[2, n] = math.sqrt(tendon2)
