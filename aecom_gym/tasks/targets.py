@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aecom_gym.kernels import kernel
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import number
 from aecom_gym.tasks.state import WorldBatch, per_world
@@ -54,10 +55,8 @@ class BendTargetTask(Task):
         """Draw the next target of every world due at ``time`` (of world ``only``, if given:
         a reset, where the other worlds draw at their own steps)."""
         st = self.state
-        due = time + 1e-9 >= st.next_time
-        if only is not None:
-            due &= np.arange(len(due)) == only
-        if not due.any():
+        due = np.empty(len(time), dtype=bool)
+        if not _due(time, st.next_time, -1 if only is None else only, due):
             return None
         for w in np.flatnonzero(due):  # one draw from each due world's own generator
             if self.sequence is None:
@@ -73,3 +72,14 @@ class BendTargetTask(Task):
     def new_targets(self, due: np.ndarray) -> None:
         """Update the task's target state of the (N,) ``due`` worlds from their new bends."""
         raise NotImplementedError
+
+
+@kernel
+def _due(time, next_time, only, out) -> bool:
+    """``out`` (N,): the worlds whose next target is due at ``time`` (N,) s (only world
+    ``only`` if it is >= 0); whether any is."""
+    any_due = False
+    for n in range(time.shape[0]):
+        out[n] = time[n] + 1e-9 >= next_time[n] and (only < 0 or n == only)
+        any_due |= out[n]
+    return any_due
