@@ -174,6 +174,23 @@ def test_cost_split_parts_add_up_to_the_step(quick):
         assert row[-1] == f"{parts['total']:.0f}"
 
 
+def test_method_split_charges_each_method_once(capsys):
+    from aecom_gym.studies import speed_split
+
+    split = speed_split.method_split("AeCoM/circle-trace-v0", steps=40)
+    assert math.isclose(sum(v for k, v in split.items() if k != "total"), split["total"],
+                        rel_tol=1e-9)
+    methods = [k for k in split if k not in ("outside", "total")]
+    assert methods[0] == "SingleWorld._mj_step"  # the physics, biggest first
+    assert {"CircleTraceTask.reward", "SensorModel.read", "EpisodeCore.end_step",
+            "CapstanFriction.apply_views"} <= set(methods)
+    assert all(split[k] > 0 for k in methods)  # every wrapped method ran
+    speed_split.main(["AeCoM/hover-bend-v0", "--steps", "5"])
+    assert "| SingleWorld._mj_step |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        speed_split.main(["--steps", "0"])
+
+
 def test_first_use_cold_compiles_and_warm_loads(quick):
     m, tables = quick
     cold, warm = m["first_use"]

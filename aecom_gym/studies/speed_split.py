@@ -23,10 +23,15 @@ rest                ``env.step``'s remainder: the Gymnasium wrappers, the one-wo
 
 The wrappers add ~0.2 us per wrapped call, charged to the part of their caller ("rest" for
 the outermost); the totals are per step.
+
+``python -m aecom_gym.studies.speed_split [ID]`` prints the finer split the parts add up from:
+every method on the step's path (``STEP_METHODS``), each charged its time less that of the
+wrapped methods it calls, biggest first; "outside" is ``env.step``'s remainder.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections import Counter
 
@@ -60,7 +65,7 @@ class _Exclusive:
                 if self._stack:
                     self._stack[-1] += spent
 
-        setattr(obj, name, timed)
+        object.__setattr__(obj, name, timed)  # an instance attribute, frozen dataclasses too
 
 
 def _instrument(env) -> _Exclusive:
@@ -84,6 +89,73 @@ def _instrument(env) -> _Exclusive:
     ex.wrap(u.observer, "estimate", "task")
     ex.wrap(u.task, "terminated", "task")
     return ex
+
+
+#: the methods ``method_split`` times: (path of their owner from the unwrapped env, names)
+STEP_METHODS = (
+    ("", ("begin_step", "control_tick", "step_physics", "end_step", "_read_sensors",
+          "_true_signals", "_view", "_info")),
+    ("actions", ("validate", "spool_goals", "gripper_opening")),
+    ("episode", ("begin_step", "update_task", "end_step", "observation", "reward_terms",
+                 "info")),
+    ("observer", ("estimate", "build")),
+    ("task", ("update", "observation", "reward", "info", "terminated")),
+    ("plant", ("queue_servo_goals", "set_gripper", "control_tick", "_rotor_command",
+               "step_physics", "tensions", "diverged", "crashed", "true_signals")),
+    ("plant.sensors", ("read", "flight_inputs")),
+    ("plant.physics", ("step",)),
+    ("plant.physics.inner", ("step", "_mj_step")),
+    ("plant.physics.capstan", ("apply_views",)),
+)
+
+
+def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str, float]:
+    """us per ``env.step`` in each of ``STEP_METHODS`` (as ``"Class.method"``, exclusive of
+    the wrapped methods it calls) and ``"outside"`` (``env.step``'s remainder: the Gymnasium
+    wrappers, the one-world API, the info row), under random actions."""
+    env = gym.make(env_id, action_mode=action_mode)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    ex = _Exclusive()
+    for path, names in STEP_METHODS:
+        owner = env.unwrapped
+        for attr in filter(None, path.split(".")):
+            owner = getattr(owner, attr, None)
+        for name in names if owner is not None else ():
+            if callable(getattr(owner, name, None)):
+                ex.wrap(owner, name, f"{type(owner).__name__}.{name}")
+    act = lambda: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)  # noqa: E731
+    for _ in range(20):  # warm-up (the first calls compile or load the kernels)
+        env.step(act())
+    ex.parts.clear()
+    t, n = time.perf_counter(), 0
+    while n < steps:
+        _, _, term, trunc, _ = env.step(act())
+        n += 1
+        if term or trunc:
+            env.reset()
+    total = 1e6 * (time.perf_counter() - t) / n
+    env.close()
+    out = {k: 1e6 * v / n for k, v in sorted(ex.parts.items(), key=lambda kv: -kv[1])}
+    out["outside"] = total - sum(out.values())
+    out["total"] = total
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description="us per env.step in each method of its path")
+    p.add_argument("env_id", nargs="?", default="AeCoM/hover-bend-v0")
+    p.add_argument("--steps", type=int, default=1500)
+    p.add_argument("--action-mode", default="arm")
+    args = p.parse_args(argv)
+    if args.steps < 1:
+        p.error("--steps must be a positive integer")
+    split = method_split(args.env_id, args.steps, args.action_mode)
+    print(f"{args.env_id} ({args.action_mode}), {args.steps} steps under random actions, "
+          "one process; us per step, each method less the wrapped methods it calls\n")
+    print("| method | us per step |\n|---|---|")
+    for name, us in split.items():
+        print(f"| {name} | {us:.1f} |")
 
 
 def visited_states(env, act, steps: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -161,3 +233,7 @@ def split_table(rows: dict[str, dict[str, float]]) -> list[str]:
         name = env_id.split("/", 1)[-1]  # the short name: the full ID heads other tables' rows
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {parts['total']:.0f} |")
     return lines + [""]
+
+
+if __name__ == "__main__":
+    main()
