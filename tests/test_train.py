@@ -78,6 +78,24 @@ def test_same_seed_same_learning_curve(tmp_path):
     assert len(curves[0]) == 2 and curves[0] == curves[1]
 
 
+def test_callbacks_load_matplotlib_before_training(tmp_path):
+    # a Ctrl-C inside a C extension's first initialisation surfaces as an ImportError, which no
+    # handler saves the run on: the curve drawing's matplotlib must load before training starts
+    code = (
+        "import pathlib, sys, gymnasium as gym, aecom_gym\n"
+        "from stable_baselines3.common.vec_env import DummyVecEnv\n"
+        "from aecom_gym.baselines.training import make_callbacks\n"
+        "assert 'matplotlib._path' not in sys.modules\n"
+        "venv = DummyVecEnv([lambda: gym.make('AeCoM/hover-bend-v0')])\n"
+        "make_callbacks({'n_envs': 1, 'eval_episodes': 1, 'eval_freq': 100, 'algo': 'ppo'},\n"
+        f"               pathlib.Path({str(tmp_path)!r}), venv, [], 0.0)\n"
+        "assert {'matplotlib._path', 'matplotlib.pyplot'} <= set(sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
 def test_ctrl_c_saves_model_and_resume_continues(tmp_path):
     cmd = [sys.executable, "train.py", *FAST, "--timesteps", "200000", "--out", str(tmp_path)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)

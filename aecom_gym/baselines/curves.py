@@ -1,4 +1,5 @@
-"""Learning curves over training seeds: ``learning_curves.png`` of ``benchmark --runs``.
+"""Learning curves: one run's ``eval.csv`` and ``eval.png`` (``write_curve``, after each of its
+evaluations), and over training seeds ``learning_curves.png`` of ``benchmark --runs``.
 
 Per env ID a panel, per (algorithm, training-only kwargs) a line: at each evaluation of
 ``train.py`` (its ``eval.csv``: ``timesteps``, ``mean_return`` over ``--eval-episodes``
@@ -17,6 +18,39 @@ import numpy as np
 
 from aecom_gym.baselines.seeds import learned_name, split_kwargs
 from aecom_gym.baselines.statistics import iqm
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (files, no display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def write_curve(run_dir: Path, rows: list[dict]) -> None:
+    """A run's evaluations so far: ``rows`` (``timesteps``, ``mean_return``, ``std_return``,
+    ``mean_length``, ``wall_s``) to ``eval.csv``, and its curve to ``eval.png``."""
+    with (run_dir / "eval.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["timesteps", "mean_return", "std_return",
+                                               "mean_length", "wall_s"])
+        writer.writeheader()
+        writer.writerows(rows)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    t = [r["timesteps"] for r in rows]
+    m = np.array([r["mean_return"] for r in rows])
+    s = np.array([r["std_return"] for r in rows])
+    ax.plot(t, m, marker="o")
+    ax.fill_between(t, m - s, m + s, alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("evaluation return")
+    ax.set_title(run_dir.name)
+    fig.tight_layout()
+    fig.savefig(run_dir / "eval.png", dpi=100)
+    plt.close(fig)
 
 
 def read_curve(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -65,11 +99,9 @@ def plot_curves(runs: dict[str, dict], path: Path) -> Path | None:
     lines = curve_lines(runs)
     if not lines:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
+
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, len(lines), figsize=(4.2 * len(lines), 3.2), squeeze=False)
     for ax, (env, by_name) in zip(axes[0], lines.items(), strict=True):

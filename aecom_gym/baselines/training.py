@@ -33,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
+from aecom_gym.baselines.curves import pyplot, write_curve
 from aecom_gym.baselines.resume import drop_evaluations_after, killed_session, latest_save
 from aecom_gym.deployment import checkpoints
 
@@ -259,34 +260,13 @@ def new_run_dir(out: Path, env_id: str, algo: str, seed: int) -> Path:
     return run
 
 
-def write_curve(run_dir: Path, rows: list[dict]) -> None:
-    with (run_dir / "eval.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["timesteps", "mean_return", "std_return",
-                                               "mean_length", "wall_s"])
-        writer.writeheader()
-        writer.writerows(rows)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.2))
-    t = [r["timesteps"] for r in rows]
-    m = np.array([r["mean_return"] for r in rows])
-    s = np.array([r["std_return"] for r in rows])
-    ax.plot(t, m, marker="o")
-    ax.fill_between(t, m - s, m + s, alpha=0.2)
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("evaluation return")
-    ax.set_title(run_dir.name)
-    fig.tight_layout()
-    fig.savefig(run_dir / "eval.png", dpi=100)
-    plt.close(fig)
-
-
 def make_callbacks(config: dict, run_dir: Path, eval_venv, rows: list[dict], t0: float,
                    report: Callable[[dict], None] | None = None):
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+
+    # loaded before training: a Ctrl-C inside a C extension's initialisation (matplotlib's, at
+    # the first curve drawing) surfaces as an ImportError, and the run would end unsaved
+    pyplot()
 
     class CurveWriter(BaseCallback):
         """After each evaluation: append a row to eval.csv, redraw eval.png, report the row."""
