@@ -68,6 +68,53 @@ def test_sensor_flag_restored_when_the_step_raises():
     assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
 
 
+def _flags_while_stepping(env_id):
+    """The disable flags each substep call of an env's physics ran with."""
+    import gymnasium as gym
+
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    world, seen = env.plant.physics.inner, []
+    step = world._mj_step
+
+    def spy(nstep):
+        seen.append(int(world.model.opt.disableflags))
+        step(nstep)
+
+    world._mj_step = spy
+    env.step(np.zeros(env.action_space.shape, np.float32))
+    return seen, int(world.model.opt.disableflags)
+
+
+def test_islands_off_only_in_one_tree_scenes():
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    seen, after = _flags_while_stepping("AeCoM/hover-bend-v0")  # the robot: one tree
+    assert seen and all(f & island for f in seen) and not after & island
+    seen, after = _flags_while_stepping("AeCoM/aerial-grasp-v0")  # and the cube: two
+    assert seen and not any(f & island for f in seen) and not after & island
+
+
+def test_one_tree_without_islands_equals_plain_mj_step_bent_and_sticking():
+    import gymnasium as gym
+
+    env = gym.make("AeCoM/hover-bend-v0").unwrapped
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(40):  # a bent arm whose holes stick and slide: friction rows in every step
+        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+    model = env.model
+    assert model.ntree == 1 and np.count_nonzero(model.tendon_frictionloss) >= 10
+    plain, ours = mujoco.MjData(model), mujoco.MjData(model)
+    for d in (plain, ours):
+        mujoco.mj_copyData(d, model, env.data)
+    world = SingleWorld(model, ours)
+    for _ in range(5):
+        mujoco.mj_step(model, plain, nstep=SUBSTEPS)  # islands on, as the model has it
+        world.step(np.zeros(1, int), SUBSTEPS)
+    assert_same_data(plain, ours)
+    assert plain.nefc > 5  # the rows were there
+
+
 def arm_response(timestep, goals, period=0.02):
     """Tip positions and tendon tensions sampled every ``period`` s while the servos follow
     ``goals`` (one row per period), the UAV welded to the world (the arm's dynamics alone)."""

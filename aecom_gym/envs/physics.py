@@ -26,6 +26,10 @@ once per control step, and nothing in the dynamics reads them, so the state, the
 and ``sensordata`` are bit-identical to ``nstep`` plain ``mj_step`` calls, for ~7 % less physics
 (the accelerometers' ``mj_rnePostConstraint`` is most of the sensor cost). Worlds the env's
 ``contact_gate`` finds out of the floor's reach also skip collision detection, bit-identically.
+A scene of one kinematic tree (``model.ntree == 1``: every ID but aerial-grasp, whose cube is a
+second tree) steps without MuJoCo's island discovery: islands group the trees that constraints
+couple, so one tree is one island at most, and finding it is work without effect (1-2 % of a
+step), bit-identically.
 """
 
 from __future__ import annotations
@@ -41,17 +45,20 @@ FIELDS = ("qpos", "qvel", "ctrl", "sensordata", "xpos", "xmat", "site_xpos", "si
 
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _CONTACT_OFF = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+_ISLAND_OFF = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
 
 
 def step_sensing_last(opts: Sequence, step: Callable[[int], None], nstep: int,
-                      skip_contacts: Sequence[bool] | None = None) -> None:
+                      skip_contacts: Sequence[bool] | None = None,
+                      one_tree: bool = False) -> None:
     """Run ``step(n)`` (n substeps of every world) as ``nstep - 1`` substeps with the sensors
     disabled in the worlds' options ``opts`` (their models' ``opt``), then one with them as
     they were; ``skip_contacts[i]`` disables collision detection in world i for all ``nstep``
-    (see ``contact_gate``)."""
+    (see ``contact_gate``); ``one_tree`` (the scene is one kinematic tree) island discovery."""
     flags = [o.disableflags for o in opts]
-    last = flags if skip_contacts is None else [
-        f | _CONTACT_OFF if skip else f for f, skip in zip(flags, skip_contacts, strict=True)]
+    base = [f | _ISLAND_OFF for f in flags] if one_tree else flags
+    last = base if skip_contacts is None else [
+        f | _CONTACT_OFF if skip else f for f, skip in zip(base, skip_contacts, strict=True)]
     try:
         if nstep > 1:
             for o, f in zip(opts, last, strict=True):
@@ -74,6 +81,7 @@ class SingleWorld:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
         self.model, self.data = model, data
         self._opts = (model.opt,)  # fetched once: each access builds a new wrapper
+        self._one_tree = model.ntree == 1
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
         self._warnings = data.warning.number  # a live view, read once
@@ -85,7 +93,8 @@ class SingleWorld:
         the (N,) mask ``skip_contacts`` is set step without collision detection."""
         if len(worlds):
             step_sensing_last(self._opts, self._mj_step, nstep,
-                              None if skip_contacts is None else skip_contacts[:1])
+                              None if skip_contacts is None else skip_contacts[:1],
+                              self._one_tree)
 
     def _mj_step(self, nstep: int) -> None:
         mujoco.mj_step(self.model, self.data, nstep=nstep)
@@ -139,17 +148,19 @@ class BatchedWorlds:
         self._state_size = mujoco.mj_stateSize(models[0], mujoco.mjtState.mjSTATE_INTEGRATION)
         self._models = models
         self._opts = [m.opt for m in models]
+        self._one_tree = models[0].ntree == 1  # one layout: every world's the same
         self.warnings = self.batch.warning[:, :, 1]  # live: (nsim, nwarning, (lastinfo, number))
 
     def step(self, worlds: np.ndarray, nstep: int,
              skip_contacts: np.ndarray | None = None) -> None:
         if len(worlds) == self.num_worlds:  # all: the batch's own path, ~60 us faster than ids
             step_sensing_last(self._opts, lambda n: self.batch.step(nstep=n), nstep,
-                              skip_contacts)
+                              skip_contacts, self._one_tree)
         elif len(worlds):
             step_sensing_last([self._opts[w] for w in worlds],
                               lambda n: self.batch.step(ids=worlds, nstep=n), nstep,
-                              None if skip_contacts is None else skip_contacts[worlds])
+                              None if skip_contacts is None else skip_contacts[worlds],
+                              self._one_tree)
 
     def field(self, name: str) -> np.ndarray:
         # bind before the first reset: a derived field is filled from the batch's next call
