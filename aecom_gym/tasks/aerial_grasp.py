@@ -218,7 +218,7 @@ def staged_reward(grasp: np.ndarray, obj: np.ndarray, opening: np.ndarray, grasp
     Args:
         grasp: (N, 3) m, the grasp point. obj: (N, 3) m, the cube's centre.
         opening: (N,) the finger opening over its range (0 closed, 1 open).
-        grasped: (N,) both fingers on the cube.
+        grasped: (N,) 1 (or True) where both fingers touch the cube, else 0.
         lifted: (N,) the cube's height over the lift height, clipped to [0, 1].
     """
     out = np.empty((3, len(grasp)))
