@@ -60,6 +60,7 @@ from aecom_gym.friction_layout import (
 )
 from aecom_gym.kernels import kernel
 from aecom_gym.kernels.quat import cross
+from aecom_gym.tendons import rope_tension
 
 __all__ = ["COEFFICIENT", "FRICTION_HOLES", "MIN_BOUND", "NUM_DISKS", "NUM_TENDONS",
            "CapstanFriction", "FrictionalPhysics", "ModelViews", "add_hole_friction_tendons",
@@ -219,10 +220,7 @@ def _world_bounds(xpos, length, velocity, mu, k, path_sites, tendons, friction_t
     """One world's (4, 5) bounds into ``f`` (the wrap angles first, then the capstan drops)."""
     _world_wrap_angles(xpos, path_sites, f)
     for i in range(f.shape[0]):
-        stretch = length[tendons[i]] - rest_length[i]
-        if stretch < 0.0:  # slack: no tension (a comparison, so a NaN stays NaN)
-            stretch = 0.0
-        tension = k[i] * stretch
+        tension = rope_tension(length[tendons[i]], rest_length[i], k[i])
         wrap, before = 0.0, 1.0  # Theta_<=j and e^(mu Theta_<j), the holes in order
         for j in range(f.shape[1]):
             wrap += f[i, j]

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym.friction import add_hole_friction_tendons
-from aecom_gym.tendons import rope_tension
+from aecom_gym.tendons import rope_tensions
 
 MOUNTS = ("free", "bench")
 _LOAD_OPTIONS = ("mount", "scene")
@@ -288,8 +288,10 @@ class Robot:
         from the same model fields, so it is exact, not an estimate.
         """
         t = self.ids.tendons
-        return rope_tension(data.ten_length[t], self.model.tendon_lengthspring[t, 1],
-                            self.model.tendon_stiffness[t])
+        out = np.empty((1, len(t)))
+        rope_tensions(data.ten_length[None], t, self.model.tendon_lengthspring[t, 1],
+                      self.model.tendon_stiffness[t][None], out)
+        return out[0]
 
     def slack(self, data: mujoco.MjData, threshold: float | None = None) -> np.ndarray:
         """Slack flags (bool, (4,)): tension below ``threshold`` N (default: the model's)."""

@@ -12,19 +12,21 @@ import numpy as np
 from aecom_gym.kernels import kernel
 
 
-def rope_tension(length: np.ndarray, rest_length: np.ndarray | float,
-                 stiffness: np.ndarray | float) -> np.ndarray:
-    """Rope tension (N), ``k (L - L0)`` when stretched and 0 when slack.
+@kernel
+def rope_tension(length: float, rest_length: float, stiffness: float) -> float:
+    """One rope's tension (N), ``k (L - L0)`` when stretched and 0 when slack: the one rope law.
 
     The force MuJoCo applies for a tendon spring with the dead band ``springlength="0 L0"``,
-    so computed from the model's fields it is exact, not an estimate.
+    so computed from the model's fields it is exact, not an estimate. A NaN length gives a NaN
+    tension (a diverged world shows as one), as numpy's ``maximum`` would.
 
     Args:
-        length: tendon lengths L (m), any shape.
-        rest_length: L0 (m), broadcast against ``length``.
-        stiffness: k (N/m), broadcast against ``length``.
+        length: the tendon's length L (m).
+        rest_length: L0 (m).
+        stiffness: k (N/m).
     """
-    return stiffness * np.maximum(length - rest_length, 0.0)
+    stretch = length - rest_length
+    return stiffness * (stretch if stretch > 0.0 or stretch != stretch else 0.0)
 
 
 @kernel
@@ -39,10 +41,7 @@ def rope_tensions(ten_length, ropes, rest_length, stiffness, out):
     """
     for n in range(out.shape[0]):
         for i in range(out.shape[1]):
-            stretch = ten_length[n, ropes[i]] - rest_length[i]
-            # max(stretch, 0) as numpy's: a NaN stays NaN (a diverged world shows as one)
-            out[n, i] = stiffness[n, i] * (stretch if stretch > 0.0 or stretch != stretch
-                                           else 0.0)
+            out[n, i] = rope_tension(ten_length[n, ropes[i]], rest_length[i], stiffness[n, i])
 
 
 @kernel

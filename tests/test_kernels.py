@@ -147,7 +147,7 @@ def test_rope_tensions_are_the_rope_law_with_nan_kept():
     k = rng.uniform(5e3, 2e4, (3, 4))
     out = np.empty((3, 4))
     tendons.rope_tensions(lengths, ropes, rest, k, out)
-    expected = tendons.rope_tension(lengths[:, ropes], rest, k)
+    expected = k * np.maximum(lengths[:, ropes] - rest, 0.0)  # the law, as numpy computes it
     np.testing.assert_array_equal(out, expected)  # bit for bit, NaN where numpy has NaN
     assert np.isnan(out[2, 2]) and (out == 0.0).any() and (out > 0.0).any()
 
