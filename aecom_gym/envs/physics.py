@@ -84,8 +84,7 @@ class SingleWorld:
         self._one_tree = model.ntree == 1
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
-        self._warnings = data.warning.number  # a live view, read once
-        self.warnings = self._warnings[None]
+        self.warnings = data.warning.number[None]  # a live view, read once
 
     def step(self, worlds: np.ndarray, nstep: int,
              skip_contacts: np.ndarray | None = None) -> None:
@@ -111,7 +110,7 @@ class SingleWorld:
 
     def warning_counts(self) -> np.ndarray:
         """(N,) total MuJoCo warnings raised so far in each world."""
-        return np.add.reduce(self._warnings, keepdims=True)
+        return self.warnings.sum(axis=1)
 
     def load(self, world: int, data: mujoco.MjData) -> None:
         """Make ``data`` (after a reset and ``mj_forward``) world ``world``'s state."""
