@@ -68,6 +68,24 @@ class _Exclusive:
         object.__setattr__(obj, name, timed)  # an instance attribute, frozen dataclasses too
 
 
+def _random_action(env, rng: np.random.Generator) -> np.ndarray:
+    return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+
+
+def _timed_steps(env, ex: _Exclusive, rng: np.random.Generator, steps: int) -> float:
+    """Seconds of ``steps`` calls of ``env.step`` under random actions (episodes reset as they
+    end, in the time), after a warm-up that the wrapped methods' counters ``ex`` forget."""
+    for _ in range(20):  # the first calls compile or load the kernels
+        env.step(_random_action(env, rng))
+    ex.parts.clear()
+    t = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(_random_action(env, rng))
+        if term or trunc:
+            env.reset()
+    return time.perf_counter() - t
+
+
 def _instrument(env) -> _Exclusive:
     u = env.unwrapped
     plant, episode, ex = u.plant, u.episode, _Exclusive()
@@ -124,19 +142,9 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
         for name in names if owner is not None else ():
             if callable(getattr(owner, name, None)):
                 ex.wrap(owner, name, f"{type(owner).__name__}.{name}")
-    act = lambda: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)  # noqa: E731
-    for _ in range(20):  # warm-up (the first calls compile or load the kernels)
-        env.step(act())
-    ex.parts.clear()
-    t, n = time.perf_counter(), 0
-    while n < steps:
-        _, _, term, trunc, _ = env.step(act())
-        n += 1
-        if term or trunc:
-            env.reset()
-    total = 1e6 * (time.perf_counter() - t) / n
+    total = 1e6 * _timed_steps(env, ex, rng, steps) / steps
     env.close()
-    out = {k: 1e6 * v / n for k, v in sorted(ex.parts.items(), key=lambda kv: -kv[1])}
+    out = {k: 1e6 * v / steps for k, v in sorted(ex.parts.items(), key=lambda kv: -kv[1])}
     out["outside"] = total - sum(out.values())
     out["total"] = total
     return out
@@ -181,8 +189,7 @@ def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, fl
     m = u.model
     substeps = int(round(u.dt / m.opt.timestep))
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    states = visited_states(
-        env, lambda: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32), steps)
+    states = visited_states(env, lambda: _random_action(env, rng), steps)
     scratch, times = mujoco.MjData(m), [0.0, 0.0]
     saved = m.tendon_frictionloss.copy()
     for s, loss in states:
@@ -202,24 +209,14 @@ def cost_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str, f
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     ex = _instrument(env)
-    for _ in range(20):  # warm-up (the first calls compile or load the kernels)
-        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-    ex.parts.clear()
-    t, n = time.perf_counter(), 0
-    while n < steps:
-        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape)
-                                        .astype(np.float32))
-        n += 1
-        if term or trunc:
-            env.reset()
-    total = time.perf_counter() - t
-    out = {k: 1e6 * v / n for k, v in ex.parts.items()}
+    total = _timed_steps(env, ex, rng, steps)
+    out = {k: 1e6 * v / steps for k, v in ex.parts.items()}
     with_rows, without = _friction_rows(env, rng, min(steps, 60))
     env.close()
     rows = max(0.0, with_rows - without) / with_rows * out.get("physics", 0.0)
     out["friction rows"] = rows
     out["physics"] = out.get("physics", 0.0) - rows
-    out["total"] = 1e6 * total / n
+    out["total"] = 1e6 * total / steps
     out["rest"] = out["total"] - sum(out.get(k, 0.0) for k in PARTS if k != "rest")
     return {k: out.get(k, 0.0) for k in (*PARTS, "total")}
 
