@@ -12,6 +12,8 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
+from aecom_gym.kernels import kernel
+from aecom_gym.kernels.quat import mat_t_vec
 from aecom_gym.model import RobotIds
 from aecom_gym.tasks.observation import ArmEstimate
 
@@ -73,8 +75,10 @@ class SimView:
 
     @cached_property
     def tip_in_base(self) -> np.ndarray:
-        return np.einsum("nji,nj->ni", self.arm_base_rotation,
-                         self.tip_position - self.arm_base_position)
+        out = np.empty((len(self.time), 3))
+        _in_frame(self.tip_position, self.arm_base_position,
+                  self._ph.site_xmat[:, self._ids.robot.arm_base_site], out)
+        return out
 
     @cached_property
     def grasp_position(self) -> np.ndarray:
@@ -99,3 +103,14 @@ class SimView:
         if self._ids.finger_contacts is None:
             raise AttributeError("this scene has no finger contact sensors")
         return self._ph.sensordata[:, self._ids.finger_contacts]
+
+
+@kernel
+def _in_frame(point, origin, xmat, out):
+    """``out`` (N, 3): each ``point`` (N, 3) in the frame at ``origin`` (N, 3) with rotation
+    ``xmat`` (N, 9, row-major; world), ``R^T (point - origin)``."""
+    d = np.empty(3)
+    for n in range(point.shape[0]):
+        for i in range(3):
+            d[i] = point[n, i] - origin[n, i]
+        mat_t_vec(xmat[n], d, out[n])

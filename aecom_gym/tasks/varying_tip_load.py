@@ -50,8 +50,8 @@ class VaryingTipLoadTask(BendTargetTask):
         tendon-PCC) from the true tip."""
         est = view.estimate
         out = np.empty((3, self.ctx.num_worlds))
-        _errors(view.tip_position, view.arm_base_position, view.arm_base_rotation,
-                self.state.target, est.tip_world_imu_pcc, est.tip_world_tendon_pcc, out)
+        _errors(view.tip_in_base, self.state.target, view.tip_position, est.tip_world_imu_pcc,
+                est.tip_world_tendon_pcc, out)
         return out
 
     def markers(self, view):
@@ -60,19 +60,15 @@ class VaryingTipLoadTask(BendTargetTask):
 
 
 @kernel
-def _errors(tip, base_position, base_rotation, target, imu_estimate, tendon_estimate, out):
-    """``out`` (3, N) m: the tip's (N, 3) distance from ``target`` (N, 3) in the arm base frame
-    (``base_position`` (N, 3), ``base_rotation`` (N, 3, 3), world), then the distances of the
-    two estimates (N, 3) from it, in the world."""
+def _errors(tip_in_base, target, tip, imu_estimate, tendon_estimate, out):
+    """``out`` (3, N) m: the tip's distance from ``target`` (N, 3), both in the arm base frame,
+    then the distances of the two estimates (N, 3, world) from the tip ``tip`` (N, 3, world)."""
     for n in range(tip.shape[0]):
         e2 = 0.0
         imu2 = 0.0
         tendon2 = 0.0
         for i in range(3):
-            in_base = 0.0  # R^T (tip - base), row i
-            for j in range(3):
-                in_base += base_rotation[n, j, i] * (tip[n, j] - base_position[n, j])
-            d = in_base - target[n, i]
+            d = tip_in_base[n, i] - target[n, i]
             e2 += d * d
             d = imu_estimate[n, i] - tip[n, i]
             imu2 += d * d
