@@ -163,4 +163,6 @@ def _tip_error(tip, target, sq_err_sum, n_err, accumulate, out):
             sq_err_sum[n] += e * e
             n_err[n] += 1
         out[0, n] = e
+        # before the first reward step, the RMS of the distance alone: sqrt(e^2), rounded as
+        # the running RMS would be, not e itself
         out[1, n] = math.sqrt(sq_err_sum[n] / n_err[n]) if n_err[n] > 0 else math.sqrt(e * e)
