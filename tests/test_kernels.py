@@ -134,9 +134,10 @@ def test_runaway_flags_nan_speed_range_and_new_warnings():
     warnings[0, 1] = 1
     warnings0 = np.array([1, 0, 0, 0, 1])
     out = np.empty(5, dtype=bool)
-    health.runaway(qpos, qvel, np.array([1]), np.array([-1.0]), np.array([1.0]), warnings,
-                   warnings0, out)
+    count = health.runaway(qpos, qvel, np.array([1]), np.array([-1.0]), np.array([1.0]),
+                           warnings, warnings0, out)
     assert out.tolist() == [False, True, True, True, True]
+    assert count == 4
 
 
 def test_rope_tensions_are_the_rope_law_with_nan_kept():

@@ -290,12 +290,5 @@ class AecomEnv(WorldSteps, gym.Env):
         return v.tip_in_base[world], Rb.T @ v.tip_rotation[world]
 
 
-def _ratio(a: float, b: float, name_a: str, name_b: str) -> int:
-    n = int(round(a / b))
-    if n < 1 or abs(n * b - a) > 1e-9 * max(a, 1.0):
-        raise ValueError(f"{name_a} ({a}) must be a whole multiple of the {name_b} ({b})")
-    return n
-
-
 for _name in PLANT_ATTRIBUTES:
     setattr(AecomEnv, _name, _plant_attribute(_name))

@@ -17,7 +17,8 @@ def runaway(qpos, qvel, limited_qpos, lo, hi, warnings, warnings0, out):
     """``out`` (N,) bool: a velocity at or above ``MAX_SPEED`` (or NaN), a limited joint (its
     qpos addresses ``limited_qpos``) outside [``lo``, ``hi``] (or NaN), or more MuJoCo warnings
     than at reset: ``warnings`` (N, nwarning) the counters now, ``warnings0`` (N,) their total
-    at reset."""
+    at reset. Returns how many worlds are out (the step's one question about them all)."""
+    count = 0
     for n in range(qpos.shape[0]):
         raised = 0
         for i in range(warnings.shape[1]):
@@ -35,6 +36,8 @@ def runaway(qpos, qvel, limited_qpos, lo, hi, warnings, warnings0, out):
                     bad = True
                     break
         out[n] = bad
+        count += bad
+    return count
 
 
 @kernel

@@ -49,16 +49,16 @@ _ISLAND_OFF = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
 
 
 def step_sensing_last(opts: Sequence, step: Callable[[int], None], nstep: int,
-                      skip_contacts: Sequence[bool] | None = None,
+                      skip_contacts: np.ndarray | None = None,
                       one_tree: bool = False) -> None:
     """Run ``step(n)`` (n substeps of every world) as ``nstep - 1`` substeps with the sensors
     disabled in the worlds' options ``opts`` (their models' ``opt``), then one with them as
-    they were; ``skip_contacts[i]`` disables collision detection in world i for all ``nstep``
-    (see ``contact_gate``); ``one_tree`` (the scene is one kinematic tree) island discovery."""
+    they were; where the bool array ``skip_contacts[i]`` is set, collision detection is off in
+    world i for all ``nstep`` (see ``contact_gate``); ``one_tree`` (the scene is one kinematic
+    tree) turns island discovery off."""
     flags = [o.disableflags for o in opts]
-    base = [f | _ISLAND_OFF for f in flags] if one_tree else flags
-    last = base if skip_contacts is None else [
-        f | _CONTACT_OFF if skip else f for f, skip in zip(base, skip_contacts, strict=True)]
+    skips = [False] * len(flags) if skip_contacts is None else skip_contacts.tolist()
+    last = [substep_flags(f, one_tree, skip) for f, skip in zip(flags, skips, strict=True)]
     try:
         if nstep > 1:
             for o, f in zip(opts, last, strict=True):
@@ -72,6 +72,15 @@ def step_sensing_last(opts: Sequence, step: Callable[[int], None], nstep: int,
             o.disableflags = f
 
 
+def substep_flags(flags: int, one_tree: bool, skip_contacts: bool) -> int:
+    """A world's disable flags for a step's substeps (the last one's: the sensors are off in
+    the others) from its own ``flags``: island discovery off in a scene of one tree, collision
+    detection off where the contact gate skips it."""
+    if one_tree:
+        flags |= _ISLAND_OFF
+    return flags | _CONTACT_OFF if skip_contacts else flags
+
+
 class SingleWorld:
     """One world on its own ``MjData``: the arrays are (1, ...) views of ``data``'s fields."""
 
@@ -80,7 +89,7 @@ class SingleWorld:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
         self.model, self.data = model, data
-        self._opts = (model.opt,)  # fetched once: each access builds a new wrapper
+        self._opt = model.opt  # fetched once: each access builds a new wrapper
         self._one_tree = model.ntree == 1
         for name in FIELDS:
             setattr(self, name, getattr(data, name)[None])
@@ -90,10 +99,21 @@ class SingleWorld:
              skip_contacts: np.ndarray | None = None) -> None:
         """``nstep`` physics steps of the listed worlds (here: world 0 or none); worlds where
         the (N,) mask ``skip_contacts`` is set step without collision detection."""
-        if len(worlds):
-            step_sensing_last(self._opts, self._mj_step, nstep,
-                              None if skip_contacts is None else skip_contacts[:1],
-                              self._one_tree)
+        if not len(worlds):
+            return
+        # step_sensing_last's sequence, without its per-world lists (~2 us of a step)
+        opt = self._opt
+        flags = opt.disableflags
+        last = substep_flags(flags, self._one_tree,
+                             skip_contacts is not None and skip_contacts[0])
+        try:
+            if nstep > 1:
+                opt.disableflags = last | _SENSOR_OFF
+                self._mj_step(nstep - 1)
+            opt.disableflags = last
+            self._mj_step(1)
+        finally:
+            opt.disableflags = flags
 
     def _mj_step(self, nstep: int) -> None:
         mujoco.mj_step(self.model, self.data, nstep=nstep)

@@ -38,11 +38,12 @@ from aecom_gym.envs.drag import WindField
 from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
 from aecom_gym.envs.randomize import Randomizer
 from aecom_gym.envs.sensing import SensorModel, TrueSignals
-from aecom_gym.envs.servos import loop_saturation, servo_tick
+from aecom_gym.envs.servos import loop_saturation, push_goals, servo_tick
 from aecom_gym.envs.state import WorldState
 from aecom_gym.envs.threads import default_threads
 from aecom_gym.envs.view import SceneIds
 from aecom_gym.friction import COEFFICIENT, with_hole_friction
+from aecom_gym.kernels import kernel
 from aecom_gym.model import Robot, route_mujoco_warnings
 from aecom_gym.model_params import apply_model_params, load_model_params, shift_servo_delay
 from aecom_gym.tasks.base import Task
@@ -242,9 +243,7 @@ class SimPlant:
     def queue_servo_goals(self, goals: np.ndarray) -> None:
         """This control step's servo goals (N, 4) m of take-up onto the simulated bus: each
         world's servos receive them after its bus delay."""
-        st = self.state
-        st.servo_queue[:, :-1] = st.servo_queue[:, 1:].copy()
-        st.servo_queue[:, -1] = goals
+        push_goals(self.state.servo_queue, goals)
         self.begin_control_step()
 
     def set_gripper(self, opening: np.ndarray) -> None:
@@ -331,12 +330,14 @@ class SimPlant:
 
     def true_signals(self, tension: np.ndarray, sanitize: bool = False) -> TrueSignals:
         """What the sensors measure, exact, with the load cells' ``tension`` (N, 4) N."""
-        ph, layout = self.physics, self._sensor_layout
-        # C order: numpy may lay a gather of several worlds out column-major, and kernels that
-        # take another path on it would round differently from a single world's
-        sensors = np.ascontiguousarray(ph.sensordata[:, self._sensor_cols])
-        position = np.ascontiguousarray(ph.qpos[:, self._position_cols])  # [UAV, spools]
-        velocity = ph.qvel[:, self.robot.ids.root_velocity]
+        ph, layout, ids = self.physics, self._sensor_layout, self.robot.ids
+        # fresh C-ordered arrays: the kernels that read them then take one path, whatever N
+        n = self.num_worlds
+        sensors, position = np.empty((n, len(self._sensor_cols))), np.empty((n, 7))
+        thrust = np.empty((n, 4))  # [UAV position, spools] and the rotors' ctrl
+        _gather(ph.sensordata, self._sensor_cols, ph.qpos, self._position_cols, ph.ctrl,
+                ids.rotor_actuators, sensors, position, thrust)
+        velocity = ph.qvel[:, ids.root_velocity]
         if sanitize:  # a diverged world: keep its numbers finite (its outputs are discarded)
             sensors, position, velocity = (np.nan_to_num(x, posinf=0, neginf=0)
                                            for x in (sensors, position, velocity))
@@ -349,21 +350,21 @@ class SimPlant:
             body_gyro=sensors[:, layout["imu_body_gyro"]],
             tip_accel=sensors[:, layout["imu_tip_accel"]],
             uav_position=position[:, 0:3], uav_velocity=velocity, spool=position[:, 3:7],
-            tension=tension, imu_position=ph.site_xpos[:, self.robot.ids.imu_tip_site],
+            tension=tension, imu_position=ph.site_xpos[:, ids.imu_tip_site],
             # the rotors' commanded thrusts: their speeds (the 40 ms motor lag aside)
-            rotor_thrust=np.ascontiguousarray(ph.ctrl[:, self.robot.ids.rotor_actuators]))
+            rotor_thrust=thrust)
 
-    def diverged(self) -> np.ndarray:
-        """(N,) whether each world's physics diverged since its reset."""
+    def diverged(self) -> tuple[np.ndarray, bool]:
+        """(N,) whether each world's physics diverged since its reset, and whether any did."""
         # MuJoCo flags NaN/huge qpos, qvel and qacc itself (and then silently resets the
         # state): any new warning since reset means the physics is no longer trustworthy. The
         # velocity bound and the joint ranges catch blow-ups that are still finite (NaN
         # compares False too).
         ph, scene = self.physics, self.scene
         out = np.empty(self.num_worlds, dtype=bool)
-        health.runaway(ph.qpos, ph.qvel, scene.limited_qpos, scene.limited_lo,
-                       scene.limited_hi, ph.warnings, self.state.warnings0, out)
-        return out
+        count = health.runaway(ph.qpos, ph.qvel, scene.limited_qpos, scene.limited_lo,
+                               scene.limited_hi, ph.warnings, self.state.warnings0, out)
+        return out, count > 0
 
     def crashed(self, tension: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
         """(N,) a tendon above the structural limit, or the UAV below the ground clearance,
@@ -410,6 +411,20 @@ class SimPlant:
         self.physics.ctrl[worlds] = saved["ctrl"]
         if saved["xfrc"] is not None:
             self.physics.field("xfrc_applied")[worlds] = saved["xfrc"]
+
+
+@kernel
+def _gather(sensordata, sensor_cols, qpos, position_cols, ctrl, rotor_cols, sensors, position,
+            thrust):
+    """Each world's ``sensordata``, ``qpos`` and ``ctrl`` at the listed columns into
+    ``sensors``, ``position`` and ``thrust`` (N, k each)."""
+    for n in range(sensors.shape[0]):
+        for c in range(sensor_cols.shape[0]):
+            sensors[n, c] = sensordata[n, sensor_cols[c]]
+        for c in range(position_cols.shape[0]):
+            position[n, c] = qpos[n, position_cols[c]]
+        for c in range(rotor_cols.shape[0]):
+            thrust[n, c] = ctrl[n, rotor_cols[c]]
 
 
 def _ratio(a: float, b: float, name_a: str, name_b: str) -> int:

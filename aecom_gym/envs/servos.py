@@ -118,3 +118,15 @@ def servo_tick(goal, queue, max_delay, delay, max_step, ctrl, actuators, qpos, s
                                     dead_zone[n, i], max_step[n, i], saturation)
             play[n, i] = p
             ctrl[n, actuators[i]] = target
+
+
+@kernel
+def push_goals(queue, goals):
+    """Put this control step's commands ``goals`` (N, 4) m on the bus ``queue`` (N, slots, 4),
+    newest last: every slot moves one towards the front and the oldest drops out."""
+    for n in range(queue.shape[0]):
+        for s in range(queue.shape[1] - 1):
+            for i in range(queue.shape[2]):
+                queue[n, s, i] = queue[n, s + 1, i]
+        for i in range(queue.shape[2]):
+            queue[n, -1, i] = goals[n, i]

@@ -96,8 +96,7 @@ class WorldSteps:
             ``terminated``; its other info entries are then meaningless.
         """
         plant, episode = self.plant, self.episode
-        diverged = plant.diverged()
-        any_diverged = bool(diverged.any())
+        diverged, any_diverged = plant.diverged()
         # a diverged world's numbers may overflow; they are replaced below
         with np.errstate(all="ignore") if any_diverged else contextlib.nullcontext():
             episode.end_step(a, plant.tensions())

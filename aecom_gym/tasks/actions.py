@@ -64,9 +64,12 @@ class ActionMap:
         return slice(self.leading, self.leading + 4)
 
     def spool_goals(self, a: np.ndarray) -> np.ndarray:
-        """Tendon channels -> servo goals as take-up length (m)."""
+        """Tendon channels of actions (N, dim) -> servo goals (N, 4) as take-up length (m), a
+        fresh array."""
         lo, hi = self.spool_range
-        return lo + (a[..., self.tendon_slice] + 1.0) * (0.5 * (hi - lo))
+        out = np.empty((a.shape[0], 4))
+        _affine(a, self.leading, float(lo), float(0.5 * (hi - lo)), out)
+        return out
 
     def tendon_action(self, take_up: np.ndarray) -> np.ndarray:
         """Inverse of ``spool_goals``: take-up lengths (m) -> tendon channels (clipped)."""
@@ -117,6 +120,15 @@ class ActionMap:
             raise ValueError(f"action of world {bad} must be finite (no NaN or inf), "
                              f"got {a[bad].tolist()}")
         return a
+
+
+@kernel
+def _affine(a, start, lo, half_span, out):
+    """``out`` (N, k) = ``lo + (a[:, start:start + k] + 1) half_span``: channels in [-1, 1] to
+    [lo, lo + 2 half_span]."""
+    for n in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            out[n, i] = lo + (a[n, start + i] + 1.0) * half_span
 
 
 @kernel

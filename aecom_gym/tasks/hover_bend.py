@@ -10,6 +10,7 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.kernels import kernel
+from aecom_gym.tasks.observation import target_and_error
 from aecom_gym.tasks.rewards import tracking_reward
 from aecom_gym.tasks.state import per_world
 from aecom_gym.tasks.targets import BendState, BendTargetTask
@@ -56,8 +57,7 @@ class HoverBendTask(BendTargetTask):
         st.target_axis[due] = kin.pcc_tip_rotation(a, b)[:, :, 2]
 
     def observation(self, view) -> np.ndarray:
-        f = self.state.target_features
-        return np.concatenate([f, f - view.estimate.pcc_imu], axis=1)
+        return target_and_error(self.state.target_features, view.estimate.pcc_imu)
 
     def _orientation_error(self, view) -> np.ndarray:
         """(N,) angle (rad) between the true tip axis and the target's, in the arm base frame."""
@@ -69,9 +69,10 @@ class HoverBendTask(BendTargetTask):
 
     def info(self, view) -> dict[str, np.ndarray]:
         st = self.state
-        fresh = view.time == 0.0  # reset: no step has measured it yet
-        if fresh.any():
-            st.error = np.where(fresh, self._orientation_error(view), st.error)
+        # a world at time 0 has just reset: no step has measured its error yet (counting
+        # nonzeros, as ndarray.any costs more than the rest of this method)
+        if np.count_nonzero(view.time) < len(view.time):
+            st.error = np.where(view.time == 0.0, self._orientation_error(view), st.error)
         return {
             "tip_orientation_error_deg": np.degrees(st.error),
             "target_alpha": st.alpha.copy(),

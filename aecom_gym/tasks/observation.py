@@ -25,6 +25,7 @@ tip_position_imu_pcc     3  IMU-PCC tip position in the arm base frame (m)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,6 +119,36 @@ def pack_clipped(parts, high, out):
                 col += 1
 
 
+@kernel
+def _uav_pose(position, setpoint, quat, error, canonical):
+    """The observation's UAV pose of N worlds: ``error`` (N, 3) = ``position - setpoint`` (m)
+    and ``canonical`` (N, 4) = the attitude ``quat`` with ``w >= 0`` (its sign follows ``w``'s
+    sign bit, as ``kinematics.canonical_quat``)."""
+    for n in range(position.shape[0]):
+        for i in range(3):
+            error[n, i] = position[n, i] - setpoint[n, i]
+        sign = math.copysign(1.0, quat[n, 0])
+        for i in range(4):
+            canonical[n, i] = quat[n, i] * sign
+
+
+def target_and_error(target: np.ndarray, estimate: np.ndarray) -> np.ndarray:
+    """A task's observation fields (N, 2k): its ``target`` (N, k), then the target less the
+    ``estimate`` (N, k) of it."""
+    out = np.empty((target.shape[0], 2 * target.shape[1]))
+    _target_and_error(target, estimate, out)
+    return out
+
+
+@kernel
+def _target_and_error(target, estimate, out):
+    k = target.shape[1]
+    for n in range(target.shape[0]):
+        for i in range(k):
+            out[n, i] = target[n, i]
+            out[n, k + i] = target[n, i] - estimate[n, i]
+
+
 def layout_of(fields: tuple[tuple, ...]) -> dict[str, slice]:
     """Field name -> slice of the flat vector, in order, tiling it without gaps; ``fields`` are
     ``(name, size, ...)`` tuples."""
@@ -179,10 +210,13 @@ class ObservationBuilder:
             task: (N, k) the task's fields.
             previous_action: (N, action_dim).
         """
+        n = len(setpoint)
+        error, quat = np.empty((n, 3)), np.empty((n, 4))
+        _uav_pose(r.uav_position, setpoint, r.uav_quat, error, quat)
         parts = (
-            r.uav_position - setpoint,
+            error,
             r.uav_velocity,
-            kin.canonical_quat(r.uav_quat),
+            quat,
             r.uav_rates,
             r.servo_angles,
             r.tensions,
@@ -195,6 +229,6 @@ class ObservationBuilder:
             task,
             previous_action,
         )
-        obs = np.empty((len(setpoint), self.size), dtype=np.float32)
+        obs = np.empty((n, self.size), dtype=np.float32)
         pack_clipped(parts, self.high, obs)
         return obs

@@ -10,6 +10,7 @@ import numpy as np
 
 from aecom_gym import kinematics as kin
 from aecom_gym.kernels import kernel
+from aecom_gym.tasks.observation import target_and_error
 from aecom_gym.tasks.rewards import tracking_reward
 from aecom_gym.tasks.state import per_world
 from aecom_gym.tasks.targets import BendState, BendTargetTask
@@ -35,8 +36,7 @@ class VaryingTipLoadTask(BendTargetTask):
         st.target[due] = kin.pcc_tip_position(st.alpha[due], st.beta[due], self.ctx.arm_length)
 
     def observation(self, view) -> np.ndarray:
-        t = self.state.target
-        return np.concatenate([t, t - view.estimate.tip_base_imu_pcc], axis=1)
+        return target_and_error(self.state.target, view.estimate.tip_base_imu_pcc)
 
     def reward(self, view) -> dict[str, np.ndarray]:
         return {"tracking": tracking_reward(self._errors(view)[0], *TRACKING_SCALES)}
