@@ -151,16 +151,50 @@ def capstan_refresh(worlds, site_xpos, ten_length, ten_velocity, mu, stiffness, 
         w = worlds[n]
         if w < 0 or w >= site_xpos.shape[0]:
             raise IndexError("capstan_refresh: a listed world is outside the state arrays")
-        _world_bounds(site_xpos[w], ten_length[w], ten_velocity[w], mu[n], stiffness[n],
-                      path_sites, tendons, friction_tendons, rest_length, bounds[n])
-        _world_jacobians(site_xpos[w], path_sites, offsets, jac, scratch)
-        c = 0
-        for i in range(NUM_TENDONS):
-            for j in range(FRICTION_HOLES):
-                for k in range(j, FRICTION_HOLES):  # the path beyond hole j: segments j..4
-                    coefficients[n, c] = jac[i, k, 0]
-                    coefficients[n, c + 1] = jac[i, k, 1]
-                    c += 2
+        _world_refresh(site_xpos[w], ten_length[w], ten_velocity[w], mu[n], stiffness[n],
+                       path_sites, offsets, tendons, friction_tendons, rest_length, bounds[n],
+                       coefficients[n], jac, scratch)
+
+
+@kernel
+def capstan_apply(w, site_xpos, ten_length, ten_velocity, numeric, coefficient_adr,
+                  tendon_stiffness, path_sites, offsets, tendons, friction_tendons, rest_length,
+                  slots, frictionloss, wrap_prm):
+    """``capstan_refresh`` of world ``w`` written into its model: its coefficient
+    ``numeric[coefficient_adr]`` and its ropes' ``tendon_stiffness`` in, the bounds into
+    ``frictionloss`` (the model's ``tendon_frictionloss``) and the coefficients into
+    ``wrap_prm`` at ``slots`` (``CapstanFriction.coefficient_slots``)."""
+    if w < 0 or w >= site_xpos.shape[0]:
+        raise IndexError("capstan_apply: the world is outside the state arrays")
+    k = np.empty(NUM_TENDONS)
+    for i in range(NUM_TENDONS):
+        k[i] = tendon_stiffness[tendons[i]]
+    bounds = np.empty((NUM_TENDONS, FRICTION_HOLES))
+    coefficients = np.empty(slots.shape[0])
+    _world_refresh(site_xpos[w], ten_length[w], ten_velocity[w], numeric[coefficient_adr], k,
+                   path_sites, offsets, tendons, friction_tendons, rest_length, bounds,
+                   coefficients, np.empty((NUM_TENDONS, FRICTION_HOLES, 2)), np.empty((7, 3)))
+    for i in range(NUM_TENDONS):
+        for j in range(FRICTION_HOLES):
+            frictionloss[friction_tendons[i, j]] = bounds[i, j]
+    for c in range(slots.shape[0]):
+        wrap_prm[slots[c]] = coefficients[c]
+
+
+@kernel
+def _world_refresh(xpos, length, velocity, mu, k, path_sites, offsets, tendons,
+                   friction_tendons, rest_length, bounds, coefficients, jac, scratch):
+    """One world's (4, 5) ``bounds`` and (NUM_COEFFICIENTS,) ``coefficients``."""
+    _world_bounds(xpos, length, velocity, mu, k, path_sites, tendons, friction_tendons,
+                  rest_length, bounds)
+    _world_jacobians(xpos, path_sites, offsets, jac, scratch)
+    c = 0
+    for i in range(NUM_TENDONS):
+        for j in range(FRICTION_HOLES):
+            for g in range(j, FRICTION_HOLES):  # the path beyond hole j: segments j..4
+                coefficients[c] = jac[i, g, 0]
+                coefficients[c + 1] = jac[i, g, 1]
+                c += 2
 
 
 @kernel
@@ -326,12 +360,16 @@ class CapstanFriction:
         worlds = np.asarray(worlds)
         if worlds.dtype.kind not in "iu":
             raise TypeError(f"worlds must be world indices, got dtype {worlds.dtype}")
-        mu = np.array([v.numeric[self.coefficient_adr] for v in views])
-        k = np.array([v.stiffness[self.tendons] for v in views])
-        bounds, coefficients = self._refresh(worlds, site_xpos, ten_length, ten_velocity, mu, k)
-        for v, f, c in zip(views, bounds, coefficients, strict=True):
-            v.frictionloss[self.friction_tendons] = f
-            v.wrap_prm[self.coefficient_slots] = c
+        for v, w in zip(views, worlds.tolist(), strict=True):
+            self.apply_world(v, w, site_xpos, ten_length, ten_velocity)
+
+    def apply_world(self, v: ModelViews, w: int, site_xpos: np.ndarray, ten_length: np.ndarray,
+                    ten_velocity: np.ndarray) -> None:
+        """``apply_views`` of one world ``w`` (an int), its model's views ``v``."""
+        capstan_apply(w, site_xpos, ten_length, ten_velocity, v.numeric, self.coefficient_adr,
+                      v.stiffness, self.path_sites, self.offsets, self.tendons,
+                      self.friction_tendons, self.rest_length, self.coefficient_slots,
+                      v.frictionloss, v.wrap_prm)
 
 
 class ModelViews:
@@ -378,12 +416,11 @@ class FrictionalPhysics:
         return getattr(self.inner, name)
 
     def step(self, worlds: np.ndarray, nstep: int, skip_contacts: np.ndarray | None = None):
-        if len(worlds):
-            worlds = np.asarray(worlds)
-            views = [self._views[w] for w in worlds]
-            self.capstan.apply_views(views, self.inner.site_xpos, self.inner.ten_length,
-                                     self._ten_velocity, worlds)
-        self.inner.step(worlds, nstep, skip_contacts)
+        inner, capstan = self.inner, self.capstan
+        for w in np.asarray(worlds).tolist():
+            capstan.apply_world(self._views[w], w, inner.site_xpos, inner.ten_length,
+                                self._ten_velocity)
+        inner.step(worlds, nstep, skip_contacts)
 
     def set_models(self, models: list[mujoco.MjModel]) -> None:
         self._use(models)

@@ -70,18 +70,16 @@ def slew_toward(current: np.ndarray, target: np.ndarray, max_step) -> np.ndarray
 
 @kernel
 def count_slack(tension: np.ndarray, was_slack: np.ndarray, slack_time: np.ndarray,
-                slack_events: np.ndarray, threshold: float, dt: float) -> np.ndarray:
+                slack_events: np.ndarray, threshold: float, dt: float,
+                slack: np.ndarray) -> None:
     """Advance the slack statistics of (N, 4) tendons by one control step of ``dt`` s, in
     place.
 
     A tendon is slack while its tension is below ``threshold`` (N). ``slack_time`` (s) adds
     ``dt`` per slack tendon and ``slack_events`` counts taut-to-slack transitions against
-    ``was_slack``, the previous step's flags.
-
-    Returns:
-        The new slack flags (the next call's ``was_slack``).
+    ``was_slack``, the previous step's flags; ``slack`` (N, 4) bool gets the new flags (the
+    next call's ``was_slack``).
     """
-    slack = np.empty(tension.shape, dtype=np.bool_)
     for n in range(tension.shape[0]):
         for i in range(tension.shape[1]):
             s = tension[n, i] < threshold
@@ -90,4 +88,3 @@ def count_slack(tension: np.ndarray, was_slack: np.ndarray, slack_time: np.ndarr
                 slack_time[n, i] += dt
                 if not was_slack[n, i]:
                     slack_events[n, i] += 1
-    return slack

@@ -227,3 +227,32 @@ def test_a_worlds_readings_do_not_depend_on_the_others(signals_file):
         alone = replay_sensors(signals_file, worlds=(w,))
         for k, v in alone.items():
             np.testing.assert_array_equal(together[k][i], v[0], err_msg=f"{k} world {w}")
+
+
+def test_flight_inputs_into_a_wider_buffer_fill_its_first_columns_as_fresh_ones():
+    """The sim plant hands the flight controller's input buffer as ``out``: the flight
+    readings land in its first columns, the same numbers as a fresh array, the rest untouched;
+    an ``out`` too narrow or of other worlds is refused."""
+    n = 2
+    made = []
+    for _ in range(2):
+        sm = SensorModel(SensorNoise(), 0.02, 0.01, 4096, n)
+        for w in range(n):
+            sm.rngs[w] = np.random.default_rng(w)
+            sm.turn_on(w, sm.rngs[w])
+        made.append(sm)
+    rng = np.random.default_rng(1)
+    for sm in made:
+        sm.state.flight_noise[:] = rng.normal(size=sm.state.flight_noise.shape)
+    args = (np.ones((n, 3)), np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1)),
+            np.full((n, 3), 0.1), 0)
+    fresh = np.concatenate(made[0].flight_inputs(*args), axis=1)
+    made[1].state.flight_noise[:] = made[0].state.flight_noise
+    wide = np.full((n, 20), 7.0)
+    views = made[1].flight_inputs(*args, out=wide)
+    np.testing.assert_array_equal(wide[:, :13], fresh)
+    assert (wide[:, 13:] == 7.0).all()
+    assert all(np.shares_memory(v, wide) for v in views)
+    for bad in (np.empty((n, 12)), np.empty((n + 1, 20))):
+        with pytest.raises(ValueError, match="out must be"):
+            made[1].flight_inputs(*args, out=bad)

@@ -183,7 +183,7 @@ def test_method_split_charges_each_method_once(capsys):
     methods = [k for k in split if k not in ("outside", "total")]
     assert methods[0] == "SingleWorld._mj_step"  # the physics, biggest first
     assert {"CircleTraceTask.reward", "SensorModel.read", "EpisodeCore.end_step",
-            "CapstanFriction.apply_views"} <= set(methods)
+            "CapstanFriction.apply_world"} <= set(methods)
     assert all(split[k] > 0 for k in methods)  # every wrapped method ran
     speed_split.main(["AeCoM/hover-bend-v0", "--steps", "5"])
     assert "| SingleWorld._mj_step |" in capsys.readouterr().out

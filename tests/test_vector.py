@@ -183,24 +183,25 @@ def test_per_world_work_is_one_batched_call_per_step(monkeypatch):
     from aecom_gym.tasks.observation import ObservationBuilder
 
     calls = {"flight": [], "estimate": []}
-    flight, estimate = SlidingModeFlightController.__call__, ObservationBuilder.estimate
+    flight, estimate = SlidingModeFlightController.tick_filled, ObservationBuilder.estimate
 
-    def counting_flight(self, position, *args, **kwargs):
-        calls["flight"].append(np.shape(position))
-        return flight(self, position, *args, **kwargs)
+    def counting_flight(self, dt):  # the plant fills the controller's inputs in place
+        thrusts = flight(self, dt)
+        calls["flight"].append(thrusts.shape)
+        return thrusts
 
     def counting_estimate(self, readings):
         calls["estimate"].append(readings.uav_position.shape)
         return estimate(self, readings)
 
-    monkeypatch.setattr(SlidingModeFlightController, "__call__", counting_flight)
+    monkeypatch.setattr(SlidingModeFlightController, "tick_filled", counting_flight)
     monkeypatch.setattr(ObservationBuilder, "estimate", counting_estimate)
     n = 4
     venv = aecom_gym.vector.AecomVectorEnv("AeCoM/circle-trace-v0", num_envs=n)
     venv.reset(seed=0)
     for _ in range(5):
         venv.step(np.zeros((n, 4), np.float32))
-    assert calls["flight"] == [(n, 3)] * 5 * venv.env.flight_ticks
+    assert calls["flight"] == [(n, 4)] * 5 * venv.env.flight_ticks
     assert calls["estimate"] == [(n, 3)] * 6  # reset, then one per step
     venv.close()
 

@@ -88,12 +88,11 @@ from aecom_gym.control.params import FlightParams
 
 __all__ = ["FlightParams", "SlidingModeFlightController"]
 
-#: (name, width) of each input in the controller's one float64 buffer, in column order
+#: (name, width) of each input in the controller's one float64 buffer, in column order: the
+#: order ``__call__`` takes them in (and checks them in)
 _FIELDS = FLIGHT_INPUTS
 _COLUMNS = columns(_FIELDS)
-#: the order ``__call__`` takes them in (and checks them in)
-_ARGUMENTS = ("position", "velocity", "quaternion", "angular_velocity", "position_ref",
-              "velocity_ref", "acceleration_ref", "yaw_ref")
+_ARGUMENTS = tuple(name for name, _ in _FIELDS)
 
 
 def _gains(value, name: str) -> np.ndarray:
@@ -263,10 +262,30 @@ class SlidingModeFlightController:
             ValueError: on NaN/inf in an input (naming it), a shape that does not fit, dt <= 0,
                 or a batch size other than the mass estimate's (``reset()`` first).
         """
-        self._batched = np.ndim(position) == 2
-        n = len(position) if self._batched else 1
-        buf = self._inputs.fill(n, (position, velocity, position_ref, velocity_ref,
-                                    acceleration_ref, quaternion, angular_velocity, yaw_ref))
+        batched = np.ndim(position) == 2
+        n = len(position) if batched else 1
+        self._inputs.fill(n, (position, velocity, quaternion, angular_velocity, position_ref,
+                              velocity_ref, acceleration_ref, yaw_ref))
+        thrusts = self._tick(dt)
+        self._batched = batched
+        return thrusts if batched else thrusts[0]
+
+    def input_buffer(self, n: int) -> np.ndarray:
+        """The (n, 23) float64 buffer that ``tick_filled`` reads, in ``FLIGHT_INPUTS`` columns
+        (``__call__``'s arguments side by side, a world a row), for a caller that writes the
+        inputs in place; its contents are whatever the last call left."""
+        return self._inputs.rows(n)
+
+    def tick_filled(self, dt: float) -> np.ndarray:
+        """``__call__`` on the inputs as ``input_buffer`` holds them (N worlds): (N, 4) rotor
+        thrusts, N; raises as ``__call__`` does."""
+        thrusts = self._tick(dt)
+        self._batched = True
+        return thrusts
+
+    def _tick(self, dt: float) -> np.ndarray:
+        buf = self._inputs.buf
+        n = buf.shape[0]
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive finite time in s, got {dt!r}")
         m_hat = self._m_hat
@@ -282,7 +301,7 @@ class SlidingModeFlightController:
         if status != OK:  # m_hat and thrusts untouched
             self._inputs.raise_rejected(status, _ARGUMENTS, "state and reference")
         self._m_hat = m_hat
-        return thrusts if self._batched else thrusts[0]
+        return thrusts
 
     def rates_to_thrusts(self, collective, rates_cmd, angular_velocity) -> np.ndarray:
         """CTBR interface: rotor thrusts (N) for a collective thrust and a body-rate command.

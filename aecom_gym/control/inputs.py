@@ -46,14 +46,19 @@ class InputBuffer:
         self.__init__(state["fields"])
         self._resize(state["rows"])
 
+    def rows(self, n: int) -> np.ndarray:
+        """The buffer with ``n`` rows (its contents kept where the row count is unchanged)."""
+        if self.buf.shape[0] != n:
+            self._resize(n)
+        return self.buf
+
     def fill(self, n: int, values: Sequence) -> np.ndarray:
         """The (n, width) buffer holding ``values`` (one per field, in field order).
 
         Raises:
             ValueError: naming the first input whose shape fits neither one world nor n.
         """
-        if self.buf.shape[0] != n:
-            self._resize(n)
+        self.rows(n)
         try:
             for view, value in zip(self._views, values, strict=True):
                 view[...] = value

@@ -15,8 +15,9 @@ Buffers and tables (float64, C order):
 ================  ==========  ================================================================
 array             shape       columns / rows
 ================  ==========  ================================================================
-flight inputs     (N, 23)     ``FLIGHT_INPUTS``: p, v, p_d, v_d, a_d (m, m/s, m/s^2, world),
-                              q (body to world, need not be unit), w (rad/s, body), psi (rad)
+flight inputs     (N, 23)     ``FLIGHT_INPUTS``: p, v (m, m/s, world), q (body to world, need
+                              not be unit), w (rad/s, body), p_d, v_d, a_d (m, m/s, m/s^2,
+                              world), psi (rad)
 rate inputs       (N, 7)      ``RATE_INPUTS``: collective (N), w_cmd, w (rad/s, body)
 gains             (30,)       ``GAINS``: per-axis gains, the inertia J (row-major, kg m^2) and
                               the scalar limits (SI units, ``flight.py``'s gain table)
@@ -59,11 +60,17 @@ def pack(fields: tuple[tuple[str, int], ...], **values) -> np.ndarray:
     return out
 
 
-#: (name, width) of the flight controller's input columns; the outer loop reads the first five
-FLIGHT_INPUTS = (("position", 3), ("velocity", 3), ("position_ref", 3), ("velocity_ref", 3),
-                 ("acceleration_ref", 3), ("quaternion", 4), ("angular_velocity", 3),
+#: (name, width) of the flight controller's input columns: the measured state first, in the
+#: order of the sim's flight readings (``envs.sensing_kernels.FLIGHT_OUT``, which the sim's
+#: sensor model writes into the buffer in place), then the reference
+FLIGHT_INPUTS = (("position", 3), ("velocity", 3), ("quaternion", 4), ("angular_velocity", 3),
+                 ("position_ref", 3), ("velocity_ref", 3), ("acceleration_ref", 3),
                  ("yaw_ref", 1))
-_P, _V, _P_D, _V_D, _A_D, _Q, _W, _YAW = (c.start for c in columns(FLIGHT_INPUTS).values())
+_FLIGHT_COLUMNS = columns(FLIGHT_INPUTS)
+_P, _V, _Q, _W, _P_D, _V_D, _A_D, _YAW = (
+    _FLIGHT_COLUMNS[name].start for name in ("position", "velocity", "quaternion",
+                                             "angular_velocity", "position_ref", "velocity_ref",
+                                             "acceleration_ref", "yaw_ref"))
 #: (name, width) of ``rates_to_thrusts``'s input columns
 RATE_INPUTS = (("collective", 1), ("rates_cmd", 3), ("angular_velocity", 3))
 _R_T, _R_CMD, _R_W = (c.start for c in columns(RATE_INPUTS).values())

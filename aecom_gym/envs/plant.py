@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym.control.flight import FlightParams, SlidingModeFlightController
+from aecom_gym.control.kernels import FLIGHT_INPUTS, columns
 from aecom_gym.envs import health
 from aecom_gym.envs.config import (
     NO_RANDOMIZATION,
@@ -38,6 +39,7 @@ from aecom_gym.envs.drag import WindField
 from aecom_gym.envs.physics import BatchedWorlds, SingleWorld
 from aecom_gym.envs.randomize import Randomizer
 from aecom_gym.envs.sensing import SensorModel, TrueSignals
+from aecom_gym.envs.sensing_kernels import FLIGHT_OUT
 from aecom_gym.envs.servos import loop_saturation, push_goals, servo_tick
 from aecom_gym.envs.state import WorldState
 from aecom_gym.envs.threads import default_threads
@@ -52,6 +54,12 @@ from aecom_gym.tasks.observation import layout_of
 from aecom_gym.tendons import rope_tensions
 from aecom_gym.wind import Wind, wind_config
 
+_FLIGHT = columns(FLIGHT_INPUTS)
+assert [(k, _FLIGHT[k].stop - _FLIGHT[k].start) for k in list(_FLIGHT)[:4]] == [
+    ("position", 3), ("velocity", 3), ("quaternion", 4), ("angular_velocity", 3)]
+assert list(FLIGHT_OUT.values()) == list(_FLIGHT.values())[:4]  # written in place, as laid out
+_POSITION_REF, _VELOCITY_REF = _FLIGHT["position_ref"], _FLIGHT["velocity_ref"]
+_ACCELERATION_AND_YAW = slice(_FLIGHT["acceleration_ref"].start, _FLIGHT["yaw_ref"].stop)
 #: the sensors the sensor model reads, by name (gathered with one index per step)
 SIGNAL_SENSORS = ("imu_tip_quat", "imu_body_quat", "imu_body_gyro", "imu_tip_accel")
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
@@ -305,15 +313,20 @@ class SimPlant:
     def _rotor_command(self, setpoint, reference_velocity, thrusts, body_rates, tick):
         if thrusts is not None:
             return thrusts
-        ph, ids = self.physics, self.robot.ids
-        # the flight stack flies on what the robot measures: motion capture and the body gyro
-        position, velocity, quat, rates = self.sensors.flight_inputs(
+        ph, ids, flight = self.physics, self.robot.ids, self.flight
+        # the flight stack flies on what the robot measures: motion capture and the body gyro,
+        # which the sensor model writes into the controller's inputs (FLIGHT_INPUTS starts
+        # with FLIGHT_OUT's columns)
+        buf = None if body_rates is not None else flight.input_buffer(self.num_worlds)
+        _, _, _, rates = self.sensors.flight_inputs(
             ph.qpos[:, ids.root_position], ph.qvel[:, ids.root_velocity],
-            ph.qpos[:, ids.root_quat], ph.qvel[:, ids.root_rates], self._tick)
+            ph.qpos[:, ids.root_quat], ph.qvel[:, ids.root_rates], self._tick, out=buf)
         if body_rates is not None:
-            return self.flight.rates_to_thrusts(*body_rates, rates)
-        return self.flight(position, velocity, quat, rates, setpoint, reference_velocity,
-                           0.0, 0.0, dt=tick)
+            return flight.rates_to_thrusts(*body_rates, rates)
+        buf[:, _POSITION_REF] = setpoint
+        buf[:, _VELOCITY_REF] = reference_velocity
+        buf[:, _ACCELERATION_AND_YAW] = 0.0
+        return flight.tick_filled(tick)
 
     # ----------------------------------------------------------------- readings
     def tensions(self) -> np.ndarray:

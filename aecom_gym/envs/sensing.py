@@ -275,15 +275,21 @@ class SensorModel:
             imu_accel=out[:, c["imu_accel"]], mount_error_quat=st.mount_error[:, _QUAT].copy(),
             mount_error_offset=st.mount_error[:, _OFFSET].copy())
 
-    def flight_inputs(self, position, velocity, quat, omega, tick: int):
+    def flight_inputs(self, position, velocity, quat, omega, tick: int,
+                      out: np.ndarray | None = None):
         """What the flight controller reads at flight tick ``tick`` of this control step:
         (position, velocity, attitude, body rates), the pose and velocity from motion capture
         ``mocap_latency_steps`` ticks old. Inputs are the true (N, 3), (N, 3), (N, 4), (N, 3);
-        the outputs are views of one fresh array (``sensing_kernels.flight_worlds``)."""
+        the outputs are views of one array (``sensing_kernels.flight_worlds``): fresh, or the
+        first ``FLIGHT_OUT_DIM`` columns of ``out`` (N, >= ``FLIGHT_OUT_DIM``) float64."""
         if not 0 <= tick < self._flight_ticks:  # the kernel does not check its indices
             raise IndexError(f"flight tick {tick} of {self._flight_ticks}")
         body = self.body
-        out = np.empty((len(position), FLIGHT_OUT_DIM))
+        if out is None:
+            out = np.empty((len(position), FLIGHT_OUT_DIM))
+        elif out.shape[0] != len(position) or out.shape[1] < FLIGHT_OUT_DIM:
+            raise ValueError(f"out must be ({len(position)}, >= {FLIGHT_OUT_DIM}), "
+                             f"got {out.shape}")
         flight_worlds(position, velocity, quat, omega, tick, self.state.mocap,
                       self.state.flight_noise, self.flight_scale, body.gyro_gain,
                       body.gyro_bias, out)

@@ -123,7 +123,7 @@ STEP_METHODS = (
     ("plant.sensors", ("read", "flight_inputs")),
     ("plant.physics", ("step",)),
     ("plant.physics.inner", ("step", "_mj_step")),
-    ("plant.physics.capstan", ("apply_views",)),
+    ("plant.physics.capstan", ("apply_world",)),
 )
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aecom_gym.kernels import kernel
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.interface import TaskInterface
 from aecom_gym.tasks.rewards import SharedTerms
@@ -144,12 +145,11 @@ class EpisodeCore:
         """After the plant carried out action ``a``: the clock, the action change and the
         slack counters on the measured tensions (N, 4) N."""
         st = self.state
-        st.time_in_episode += self.dt
-        st.action_change = a - st.previous_action
-        st.previous_action = a
-        st.tension = tension
-        st.was_slack = count_slack(st.tension, st.was_slack, st.slack_time, st.slack_events,
-                                   self.slack_threshold, self.dt)
+        change, slack = np.empty(a.shape), np.empty(tension.shape, dtype=bool)
+        _end_step(st.time_in_episode, self.dt, a, st.previous_action, change, tension,
+                  st.was_slack, st.slack_time, st.slack_events, self.slack_threshold, slack)
+        st.action_change, st.previous_action = change, a
+        st.tension, st.was_slack = tension, slack
 
     def observation(self, readings, view) -> np.ndarray:
         """(N, obs_dim) float32: the common layout from the plant's ``readings``, the task's
@@ -191,6 +191,19 @@ class EpisodeCore:
         info["uav_position"] = np.array(uav_position, dtype=float)
         info["setpoint"] = view.setpoint
         return info
+
+
+@kernel
+def _end_step(time, dt, a, previous, change, tension, was_slack, slack_time, slack_events,
+              threshold, slack):
+    """``EpisodeCore.end_step`` of N worlds: ``time`` (N,) s on by ``dt``, ``change`` (N, dim)
+    = ``a - previous``, the slack counters (``tendons.count_slack``) on ``tension`` into
+    ``slack``."""
+    for n in range(time.shape[0]):
+        time[n] += dt
+        for i in range(a.shape[1]):
+            change[n, i] = a[n, i] - previous[n, i]
+    count_slack(tension, was_slack, slack_time, slack_events, threshold, dt, slack)
 
 
 def world_row(info: dict[str, np.ndarray], w: int) -> dict:
