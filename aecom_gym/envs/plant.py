@@ -83,6 +83,8 @@ class SimPlant:
                  config: SimConfig = SimConfig()):  # noqa: B008 - frozen, so sharing is safe
         c = config
         self.num_worlds = n = integer("num_worlds", c.num_worlds, ge=1)
+        self._all_worlds = np.arange(n)
+        self._all_worlds.flags.writeable = False
         num_threads = (default_threads(n) if c.num_threads is None
                        else integer("num_threads", c.num_threads, ge=1))
         route_mujoco_warnings()
@@ -308,7 +310,7 @@ class SimPlant:
             self.wind.blow(ph, self.state, time, self._wind_rngs, self._tick - 1)
         height, climb = ids.root_position.start + 2, ids.root_velocity.start + 2
         clear = None if gate is None else gate.clear(ph.qpos[:, height], ph.qvel[:, climb])
-        ph.step(np.arange(self.num_worlds) if worlds is None else worlds, self.substeps, clear)
+        ph.step(self._all_worlds if worlds is None else worlds, self.substeps, clear)
 
     def _rotor_command(self, setpoint, reference_velocity, thrusts, body_rates, tick):
         if thrusts is not None:

@@ -7,8 +7,6 @@ for a task's object, contact sensors ``finger_left_on_object`` / ``finger_right_
 
 from __future__ import annotations
 
-from functools import cached_property
-
 import mujoco
 import numpy as np
 
@@ -20,6 +18,24 @@ from aecom_gym.tasks.observation import ArmEstimate
 #: fraction of a limited joint's range beyond either end at which the physics counts as
 #: diverged (``SceneIds.limited_lo`` / ``limited_hi``)
 DIVERGED_MARGIN = 0.25
+
+
+class _once:  # noqa: N801 - a decorator, named as the functools one it replaces
+    """``functools.cached_property`` without its lock (Python 3.11's takes an ``RLock`` on
+    every first access, a third of a microsecond a reading): a view lives within one step of
+    one thread."""
+
+    def __init__(self, compute):
+        self.compute, self.__doc__ = compute, compute.__doc__
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, view, owner=None):
+        if view is None:
+            return self
+        value = view.__dict__[self.name] = self.compute(view)  # shadows this descriptor
+        return value
 
 
 class SceneIds:
@@ -53,52 +69,52 @@ class SimView:
         self._ph, self._ids = physics, scene
         self.time, self.setpoint, self.estimate = time, setpoint, estimate
 
-    @cached_property
+    @_once
     def uav_position(self) -> np.ndarray:
         return self._ph.qpos[:, self._ids.robot.root_position]
 
-    @cached_property
+    @_once
     def tip_position(self) -> np.ndarray:
         return self._ph.site_xpos[:, self._ids.robot.tip_site]
 
-    @cached_property
+    @_once
     def tip_rotation(self) -> np.ndarray:
         return self._ph.site_xmat[:, self._ids.robot.tip_site].reshape(-1, 3, 3)
 
-    @cached_property
+    @_once
     def arm_base_position(self) -> np.ndarray:
         return self._ph.site_xpos[:, self._ids.robot.arm_base_site]
 
-    @cached_property
+    @_once
     def arm_base_rotation(self) -> np.ndarray:
         return self._ph.site_xmat[:, self._ids.robot.arm_base_site].reshape(-1, 3, 3)
 
-    @cached_property
+    @_once
     def tip_in_base(self) -> np.ndarray:
         out = np.empty((len(self.time), 3))
         _in_frame(self.tip_position, self.arm_base_position,
                   self._ph.site_xmat[:, self._ids.robot.arm_base_site], out)
         return out
 
-    @cached_property
+    @_once
     def grasp_position(self) -> np.ndarray:
         return self._ph.site_xpos[:, self._ids.robot.grasp_site]
 
-    @cached_property
+    @_once
     def object_position(self) -> np.ndarray:
         if self._ids.object_body < 0:
             raise AttributeError("this scene has no body named 'object'")
         return self._ph.xpos[:, self._ids.object_body].copy()
 
-    @cached_property
+    @_once
     def finger_opening(self) -> np.ndarray:
         return self._ph.qpos[:, self._ids.finger_qpos]
 
-    @cached_property
+    @_once
     def finger_command(self) -> np.ndarray:
         return self._ph.ctrl[:, self._ids.robot.gripper_actuator].copy()
 
-    @cached_property
+    @_once
     def finger_contacts(self) -> np.ndarray:
         if self._ids.finger_contacts is None:
             raise AttributeError("this scene has no finger contact sensors")

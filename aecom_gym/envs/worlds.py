@@ -9,8 +9,6 @@ env bit for bit.
 
 from __future__ import annotations
 
-import contextlib
-
 import gymnasium as gym
 import numpy as np
 
@@ -95,28 +93,35 @@ class WorldSteps:
             A world whose physics diverged gets its last good observation, reward 0 and
             ``terminated``; its other info entries are then meaningless.
         """
-        plant, episode = self.plant, self.episode
-        diverged, any_diverged = plant.diverged()
-        # a diverged world's numbers may overflow; they are replaced below
-        with np.errstate(all="ignore") if any_diverged else contextlib.nullcontext():
-            episode.end_step(a, plant.tensions())
-            readings = self._read_sensors(sanitize=any_diverged)
-            view = self._view(self.observer.estimate(readings))
-            obs = episode.observation(readings, view)
-            terms = episode.reward_terms(view, plant.uav_position())
-            reward = sum(terms.values())
-            terminated = (plant.crashed(episode.state.tension, episode.state.setpoint)
-                          | self.task.terminated(view) | diverged)
-            info = self._info(view, terms, diverged)
-        if any_diverged:  # the last good observation, reward 0, no tension or slack reported
-            obs[diverged] = episode.state.last_obs[diverged]
+        diverged, any_diverged = self.plant.diverged()
+        if any_diverged:
+            with np.errstate(all="ignore"):  # a diverged world's numbers may overflow
+                obs, reward, terminated, info, terms = self._outcome(a, diverged, True)
+            # the last good observation, reward 0, no tension or slack reported
+            obs[diverged] = self.episode.state.last_obs[diverged]
             reward = np.where(diverged, 0.0, reward)
             for k in terms:
                 info[f"reward_{k}"] = np.where(diverged, 0.0, info[f"reward_{k}"])
             info["tension"][diverged] = 0.0
             info["slack"][diverged] = False
-        episode.state.last_obs = obs
+        else:  # no context manager: the common case's numpy errors are the default's
+            obs, reward, terminated, info, terms = self._outcome(a, diverged, False)
+        self.episode.state.last_obs = obs
         return obs.copy(), reward, terminated, info
+
+    def _outcome(self, a: np.ndarray, diverged: np.ndarray, sanitize: bool):
+        """``end_step``'s (obs, reward, terminated, info) and the reward terms, as if no world
+        diverged (``sanitize``: some did, so their readings are kept finite)."""
+        plant, episode = self.plant, self.episode
+        episode.end_step(a, plant.tensions())
+        readings = self._read_sensors(sanitize)
+        view = self._view(self.observer.estimate(readings))
+        obs = episode.observation(readings, view)
+        terms = episode.reward_terms(view, plant.uav_position())
+        reward = sum(terms.values())
+        terminated = (plant.crashed(episode.state.tension, episode.state.setpoint)
+                      | self.task.terminated(view) | diverged)
+        return obs, reward, terminated, self._info(view, terms, diverged), terms
 
     # ----------------------------------------------------------------- per-world state
     def states(self) -> dict:
