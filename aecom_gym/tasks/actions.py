@@ -77,9 +77,12 @@ class ActionMap:
         return np.clip(2.0 * (np.asarray(take_up) - lo) / (hi - lo) - 1.0, -1.0, 1.0)
 
     def gripper_opening(self, a: np.ndarray) -> np.ndarray:
-        """Gripper channel -> finger opening (m), one per action."""
+        """Gripper channel of actions (N, dim) -> finger openings (N,) m, a fresh array."""
         lo, hi = self.gripper_range
-        return lo + (a[..., -1] + 1.0) * 0.5 * (hi - lo)
+        out = np.empty((a.shape[0], 1))
+        # (a + 1) 0.5 (hi - lo) rounds as (a + 1) (0.5 (hi - lo)): halving is exact
+        _affine(a, a.shape[1] - 1, float(lo), float(0.5 * (hi - lo)), out)
+        return out[:, 0]
 
     def gripper_channel(self, opening) -> np.ndarray:
         """Inverse of ``gripper_opening``: finger opening (m) -> gripper channel."""

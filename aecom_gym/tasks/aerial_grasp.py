@@ -141,8 +141,10 @@ class AerialGraspTask(Task):
         """Draw the next observation's motion-capture noise (none while it is off, so
         ``sensor_noise=False`` leaves the task's generator as it was)."""
         if self.object_noise_std > 0:
+            noise = self.state.object_noise
             for w in range(len(rngs)) if only is None else (only,):
-                self.state.object_noise[w] = self.object_noise_std * rngs[w].standard_normal(3)
+                rngs[w].standard_normal(out=noise[w])
+                noise[w] *= self.object_noise_std
         return None
 
     def measured_object(self, view) -> np.ndarray:
