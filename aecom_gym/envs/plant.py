@@ -55,9 +55,9 @@ from aecom_gym.tendons import rope_tensions
 from aecom_gym.wind import Wind, wind_config
 
 _FLIGHT = columns(FLIGHT_INPUTS)
-assert [(k, _FLIGHT[k].stop - _FLIGHT[k].start) for k in list(_FLIGHT)[:4]] == [
-    ("position", 3), ("velocity", 3), ("quaternion", 4), ("angular_velocity", 3)]
-assert list(FLIGHT_OUT.values()) == list(_FLIGHT.values())[:4]  # written in place, as laid out
+# the sensor model writes its flight readings into the controller's inputs: the same columns
+assert list(FLIGHT_OUT.values()) == [_FLIGHT[k] for k in ("position", "velocity", "quaternion",
+                                                           "angular_velocity")]
 _POSITION_REF, _VELOCITY_REF = _FLIGHT["position_ref"], _FLIGHT["velocity_ref"]
 _ACCELERATION_AND_YAW = slice(_FLIGHT["acceleration_ref"].start, _FLIGHT["yaw_ref"].stop)
 #: the sensors the sensor model reads, by name (gathered with one index per step)
@@ -348,8 +348,9 @@ class SimPlant:
         ph, layout, ids = self.physics, self._sensor_layout, self.robot.ids
         # fresh C-ordered arrays: the kernels that read them then take one path, whatever N
         n = self.num_worlds
-        sensors, position = np.empty((n, len(self._sensor_cols))), np.empty((n, 7))
-        thrust = np.empty((n, 4))  # [UAV position, spools] and the rotors' ctrl
+        sensors = np.empty((n, len(self._sensor_cols)))
+        position = np.empty((n, len(self._position_cols)))  # [UAV position, spools]
+        thrust = np.empty((n, len(ids.rotor_actuators)))  # the rotors' ctrl
         _gather(ph.sensordata, self._sensor_cols, ph.qpos, self._position_cols, ph.ctrl,
                 ids.rotor_actuators, sensors, position, thrust)
         velocity = ph.qvel[:, ids.root_velocity]

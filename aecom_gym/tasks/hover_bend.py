@@ -36,6 +36,13 @@ def axis_angle(tip_rotation, base_rotation, target_axis):
     return out
 
 
+@kernel
+def _tracking(tip_rotation, base_rotation, target_axis):
+    """(error (N,) rad, ``axis_angle``; its tracking reward (N,), ``TRACKING_SCALES``)."""
+    error = axis_angle(tip_rotation, base_rotation, target_axis)
+    return error, tracking_reward(error, TRACKING_SCALES[0], TRACKING_SCALES[1])
+
+
 @dataclass
 class HoverBendState(BendState):
     target_features: np.ndarray = per_world(2)  # (alpha cos beta, alpha sin beta)
@@ -64,8 +71,9 @@ class HoverBendTask(BendTargetTask):
         return axis_angle(view.tip_rotation, view.arm_base_rotation, self.state.target_axis)
 
     def reward(self, view) -> dict[str, np.ndarray]:
-        self.state.error = self._orientation_error(view)
-        return {"tracking": tracking_reward(self.state.error, *TRACKING_SCALES)}
+        self.state.error, tracking = _tracking(view.tip_rotation, view.arm_base_rotation,
+                                               self.state.target_axis)
+        return {"tracking": tracking}
 
     def info(self, view) -> dict[str, np.ndarray]:
         st = self.state
