@@ -191,6 +191,18 @@ def test_method_split_charges_each_method_once(capsys):
         speed_split.main(["--steps", "0"])
 
 
+def test_physics_in_env_times_the_envs_mj_step_against_its_replay(capsys):
+    """The env's own mj_step calls and their replay, over the same control steps: both
+    positive and of one order (the env skips work the replay does, never adds substeps)."""
+    from aecom_gym.studies import speed_split
+
+    ours, naive = speed_split.physics_in_env("AeCoM/hover-bend-v0", steps=30)
+    assert _positive(ours) and _positive(naive)
+    assert 0.2 < ours / naive < 5.0
+    speed_split.main(["AeCoM/circle-trace-v0", "--physics", "--steps", "5"])
+    assert "the naive replay" in capsys.readouterr().out
+
+
 def test_first_use_cold_compiles_and_warm_loads(quick):
     m, tables = quick
     cold, warm = m["first_use"]

@@ -26,7 +26,9 @@ the outermost); the totals are per step.
 
 ``python -m aecom_gym.studies.speed_split [ID]`` prints the finer split the parts add up from:
 every method on the step's path (``STEP_METHODS``), each charged its time less that of the
-wrapped methods it calls, biggest first; "outside" is ``env.step``'s remainder.
+wrapped methods it calls, biggest first; "outside" is ``env.step``'s remainder. With
+``--physics`` it prints the env's own ``mj_step`` calls against the naive replay of their
+states (``physics_in_env``).
 """
 
 from __future__ import annotations
@@ -150,14 +152,64 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
     return out
 
 
+def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[float, float]:
+    """(us per control step of the env's own ``mj_step`` calls, us of ``mj_step(nstep=
+    substeps)`` replayed back to back on the states those steps started from, with the
+    friction bounds they used), in one process under random actions: what the env's physics
+    costs against the naive physics ``python -m aecom_gym.bench`` divides by."""
+    env = gym.make(env_id, action_mode=action_mode)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    world = getattr(u.physics, "inner", u.physics)  # the SingleWorld under the friction
+    spent, step = [0.0], world._mj_step
+
+    def timed(nstep: int) -> None:
+        t = time.perf_counter()
+        step(nstep)
+        spent[0] += time.perf_counter() - t
+
+    world._mj_step = timed  # the instance attribute shadows the method
+    m, d = u.model, u.data
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    states, in_env = [], 0.0
+    for i in range(20 + steps):  # the first 20 load the kernels
+        s = np.empty(mujoco.mj_stateSize(m, kind))
+        mujoco.mj_getState(m, d, s, kind)
+        spent[0] = 0.0
+        _, _, term, trunc, _ = env.step(_random_action(env, rng))
+        if i >= 20:
+            states.append((s, m.tendon_frictionloss.copy()))
+            in_env += spent[0]
+        if term or trunc:
+            env.reset()
+    del world._mj_step
+    scratch, replay = mujoco.MjData(m), 0.0
+    for s, loss in states:
+        mujoco.mj_setState(m, scratch, s, kind)
+        m.tendon_frictionloss[:] = loss
+        t = time.perf_counter()
+        mujoco.mj_step(m, scratch, nstep=u.frame_skip)
+        replay += time.perf_counter() - t
+    env.close()
+    return 1e6 * in_env / steps, 1e6 * replay / steps
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description="us per env.step in each method of its path")
     p.add_argument("env_id", nargs="?", default="AeCoM/hover-bend-v0")
     p.add_argument("--steps", type=int, default=1500)
     p.add_argument("--action-mode", default="arm")
+    p.add_argument("--physics", action="store_true",
+                   help="the env's own mj_step calls against the naive replay of their states")
     args = p.parse_args(argv)
     if args.steps < 1:
         p.error("--steps must be a positive integer")
+    if args.physics:
+        ours, naive = physics_in_env(args.env_id, args.steps, args.action_mode)
+        print(f"{args.env_id} ({args.action_mode}), {args.steps} steps: the env's mj_step "
+              f"{ours:.0f} us per step, the naive replay {naive:.0f} us, ratio {ours / naive:.2f}")
+        return
     split = method_split(args.env_id, args.steps, args.action_mode)
     print(f"{args.env_id} ({args.action_mode}), {args.steps} steps under random actions, "
           "one process; us per step, each method less the wrapped methods it calls\n")
