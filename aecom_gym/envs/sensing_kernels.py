@@ -17,6 +17,7 @@ import numpy as np
 from aecom_gym.envs.imu import WORK, mahony_update, raw_reading, sensor_attitude
 from aecom_gym.envs.vibration import tip_vibration
 from aecom_gym.kernels import kernel
+from aecom_gym.kernels.links import push_row
 from aecom_gym.kernels.quat import mat_t_vec, mat_vec, quat_conj_mul, quat_mul, quat_to_mat
 from aecom_gym.tasks.observation import layout_of
 
@@ -153,18 +154,6 @@ def mocap_sample(position, velocity, quat, calibration, work, row):
 
 
 @kernel
-def push_sample(buf, row):
-    """The latency buffer ``buf`` (slots, ``MOCAP_DIM``) moves on by one: ``row`` in last,
-    the oldest out."""
-    last = buf.shape[0] - 1
-    for j in range(last):
-        for k in range(MOCAP_DIM):
-            buf[j, k] = buf[j + 1, k]
-    for k in range(MOCAP_DIM):
-        buf[last, k] = row[k]
-
-
-@kernel
 def delayed_sample(buf, lag, out):
     """``out`` (``MOCAP_DIM``,) = the sample ``lag`` slots before the newest in ``buf``,
     linear between slots (the attitude normalised, the shorter way round): motion capture
@@ -272,7 +261,7 @@ def read_worlds(draw, scale, tip_quat, body_quat, body_gyro, uav_position, uav_v
                          shaft, vib_phase, tip_gyro_gain, tip_gyro_bias, tip_accel_gain,
                          tip_accel_bias, p, work, rate, force, o)
         mocap_sample(uav_position[w], uav_velocity[w], body_quat[w], calibration[w], work, row)
-        push_sample(obs_mocap[w], row)
+        push_row(obs_mocap[w], row)
         delayed_sample(obs_mocap[w], p[_LAG], seen)
         for k in range(3):
             o[_POS + k] = seen[k]
@@ -328,7 +317,7 @@ def flight_worlds(position, velocity, quat, omega, tick, mocap, flight_noise, sc
             row[_M_VEL + k] = velocity[w, k]
         for k in range(4):
             row[_M_QUAT + k] = quat[w, k]
-        push_sample(buf, row)
+        push_row(buf, row)
         for k in range(FLIGHT_DIM):
             z[k] = flight_noise[w, base + k] * scale[k]
         for k in range(3):

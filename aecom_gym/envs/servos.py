@@ -40,6 +40,7 @@ Not modelled: the torque-speed droop and the acceleration limit (register 41).
 from __future__ import annotations
 
 from aecom_gym.kernels import kernel
+from aecom_gym.kernels.links import push_row
 from aecom_gym.tendons import slew
 
 
@@ -125,8 +126,4 @@ def push_goals(queue, goals):
     """Put this control step's commands ``goals`` (N, 4) m on the bus ``queue`` (N, slots, 4),
     newest last: every slot moves one towards the front and the oldest drops out."""
     for n in range(queue.shape[0]):
-        for s in range(queue.shape[1] - 1):
-            for i in range(queue.shape[2]):
-                queue[n, s, i] = queue[n, s + 1, i]
-        for i in range(queue.shape[2]):
-            queue[n, -1, i] = goals[n, i]
+        push_row(queue[n], goals[n])

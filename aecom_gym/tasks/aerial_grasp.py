@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from aecom_gym.kernels import kernel
+from aecom_gym.kernels.links import push_row
 from aecom_gym.model import build_spec
 from aecom_gym.tasks.base import Task
 from aecom_gym.tasks.checks import number
@@ -264,11 +265,8 @@ def _motion_capture(samples, position, noise, out):
     """Push each world's object ``position`` (N, 3) into its latency link ``samples`` (N,
     slots, 3), in place; ``out`` (N, 3) the oldest sample plus ``noise`` (N, 3)."""
     for n in range(samples.shape[0]):
-        for k in range(samples.shape[1] - 1):
-            for i in range(3):
-                samples[n, k, i] = samples[n, k + 1, i]
+        push_row(samples[n], position[n])
         for i in range(3):
-            samples[n, -1, i] = position[n, i]
             out[n, i] = samples[n, 0, i] + noise[n, i]
 
 
