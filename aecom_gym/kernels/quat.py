@@ -23,6 +23,15 @@ def quat_mul(a, b, out):
 
 
 @kernel
+def canonical(q, out):
+    """``out`` = ``q`` or ``-q`` (the same rotation), whichever has ``w >= 0``: the sign follows
+    ``w``'s sign bit, so ``w = -0.0`` flips too (``out`` may be ``q``)."""
+    flip = math.copysign(1.0, q[0]) < 0.0
+    for i in range(4):
+        out[i] = -q[i] if flip else q[i]
+
+
+@kernel
 def quat_conj_mul(a, b, out):
     """``out = conj(a) (x) b``: the rotation from frame a to frame b, in a."""
     out[0] = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]

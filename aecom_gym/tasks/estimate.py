@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from aecom_gym.kernels import kernel
-from aecom_gym.kernels.quat import mat_vec, quat_conj_mul, quat_mul, quat_to_mat
+from aecom_gym.kernels.quat import canonical, mat_vec, quat_conj_mul, quat_mul, quat_to_mat
 from aecom_gym.kinematics.kernels import pcc_from_axis, pcc_from_tendons, pcc_tip_position
 
 
@@ -49,9 +49,7 @@ def arm_estimates(uav_quat, uav_position, imu_quat, servo_angles, q_U_Sb, p_Sb_U
         # IMU-PCC: the tip axis of q_Sb_imu = canonical(q_W_Sb* (x) q_W_imu)
         q = tip_quat[n]
         quat_conj_mul(q_W_Sb, imu_quat[n], q)
-        if math.copysign(1.0, q[0]) < 0.0:
-            for i in range(4):
-                q[i] = -q[i]
+        canonical(q, q)
         w, x, y, z = q[0], q[1], q[2], q[3]
         a_imu, b_imu = pcc_from_axis(2.0 * (x * z + w * y), 2.0 * (y * z - w * x),
                                      w * w - x * x - y * y + z * z)

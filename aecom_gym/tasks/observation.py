@@ -25,7 +25,6 @@ tip_position_imu_pcc     3  IMU-PCC tip position in the arm base frame (m)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +32,7 @@ from numba import literal_unroll
 
 from aecom_gym import kinematics as kin
 from aecom_gym.kernels import kernel
+from aecom_gym.kernels.quat import canonical
 from aecom_gym.tasks.estimate import arm_estimates
 
 #: (name, size, bound): the observation space is [-bound, bound] per entry, and readings beyond
@@ -120,16 +120,13 @@ def pack_clipped(parts, high, out):
 
 
 @kernel
-def _uav_pose(position, setpoint, quat, error, canonical):
+def _uav_pose(position, setpoint, quat, error, attitude):
     """The observation's UAV pose of N worlds: ``error`` (N, 3) = ``position - setpoint`` (m)
-    and ``canonical`` (N, 4) = the attitude ``quat`` with ``w >= 0`` (its sign follows ``w``'s
-    sign bit, as ``kinematics.canonical_quat``)."""
+    and ``attitude`` (N, 4) = ``quat`` with ``w >= 0`` (``kernels.quat.canonical``)."""
     for n in range(position.shape[0]):
         for i in range(3):
             error[n, i] = position[n, i] - setpoint[n, i]
-        sign = math.copysign(1.0, quat[n, 0])
-        for i in range(4):
-            canonical[n, i] = quat[n, i] * sign
+        canonical(quat[n], attitude[n])
 
 
 def target_and_error(target: np.ndarray, estimate: np.ndarray) -> np.ndarray:
