@@ -184,15 +184,21 @@ def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[f
         if term or trunc:
             env.reset()
     del world._mj_step
-    scratch, replay = mujoco.MjData(m), 0.0
-    for s, loss in states:
-        mujoco.mj_setState(m, scratch, s, kind)
-        m.tendon_frictionloss[:] = loss
-        t = time.perf_counter()
-        mujoco.mj_step(m, scratch, nstep=u.frame_skip)
-        replay += time.perf_counter() - t
+    scratch = mujoco.MjData(m)
+    replay = sum(_replayed(m, scratch, s, loss, u.frame_skip) for s, loss in states)
     env.close()
     return 1e6 * in_env / steps, 1e6 * replay / steps
+
+
+def _replayed(model: mujoco.MjModel, scratch: mujoco.MjData, state: np.ndarray,
+              bounds: np.ndarray, nstep: int) -> float:
+    """Seconds of ``mj_step(nstep)`` from the ``mjSTATE_INTEGRATION`` ``state`` on ``scratch``,
+    with the hole-friction ``bounds`` in the model (left there)."""
+    mujoco.mj_setState(model, scratch, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    model.tendon_frictionloss[:] = bounds
+    t = time.perf_counter()
+    mujoco.mj_step(model, scratch, nstep=nstep)
+    return time.perf_counter() - t
 
 
 def main(argv=None) -> None:
@@ -239,18 +245,12 @@ def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, fl
     zeroed), on states the env visits (one world)."""
     u = env.unwrapped
     m = u.model
-    substeps = int(round(u.dt / m.opt.timestep))
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
     states = visited_states(env, lambda: _random_action(env, rng), steps)
     scratch, times = mujoco.MjData(m), [0.0, 0.0]
     saved = m.tendon_frictionloss.copy()
     for s, loss in states:
         for i, bounds in enumerate((loss, np.zeros_like(loss))):
-            mujoco.mj_setState(m, scratch, s, kind)
-            m.tendon_frictionloss[:] = bounds
-            t = time.perf_counter()
-            mujoco.mj_step(m, scratch, nstep=substeps)
-            times[i] += time.perf_counter() - t
+            times[i] += _replayed(m, scratch, s, bounds, u.frame_skip)
     m.tendon_frictionloss[:] = saved
     return times[0] / steps, times[1] / steps
 
