@@ -1,0 +1,162 @@
+"""``env.step`` against the physics it runs, replayed alone: the speed benchmark's first table
+(``aecom_gym.studies.speed``).
+
+For each (env ID, action mode) row, an env block times ``env.step`` in flight and records what
+each step handed MuJoCo (the controls, the hole friction's bounds and coefficients, the floor
+gate's decision); a physics block steps a copy of the block's start state through exactly
+those, by the env's own physics step, and ends in the same state bit for bit
+(``tests/test_speed.py``). The difference of the two times is what the env adds to its physics.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+
+def env_vs_physics(rows: list[tuple[str, str]], steps: int, repeats: int) -> list[dict]:
+    """``env.step`` itself against the same physics replayed alone, for each (env ID, action
+    mode) row. The rows' blocks run round-robin, ``repeats`` rounds, and each figure is the
+    median over the rounds, so a slow spell of the machine spoils a round of every row rather
+    than every round of one row."""
+    blocks = [_env_and_physics_blocks(env_id, mode, steps) for env_id, mode in rows]
+    times = [([], []) for _ in rows]
+    for _ in range(repeats):
+        for (env_block, physics_block, _), (env_t, phys_t) in zip(blocks, times, strict=True):
+            env_t.append(env_block() / steps)
+            phys_t.append(physics_block() / steps)
+    out = []
+    for (env_id, mode), (_, _, dt), (env_t, phys_t) in zip(rows, blocks, times, strict=True):
+        step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
+        out.append({"env": env_id, "mode": mode, "step_us": 1e6 * step_s,
+                    "physics_us": 1e6 * phys_s, "ratio": step_s / phys_s,
+                    "overhead_us": 1e6 * (step_s - phys_s), "rtf": dt / step_s})
+    return out
+
+
+def _env_and_physics_blocks(env_id: str, mode: str, steps: int):
+    """(env block, physics block, control period): the env block times ``steps`` calls of
+    ``env.step`` and records the controls each applied (at the default rates one
+    flight-controller tick per step, so ``data.ctrl`` after the step); the physics block steps a
+    copy of the env block's start state through exactly those controls and the hole friction
+    each step set (its bounds and its hole tendons' coefficients), by the env's own physics step
+    (``SingleWorld.step``: sensors in the last substep only, collision detection skipped where
+    the env's floor gate skipped it), so it ends in the env block's end state bit for bit. Each
+    env block starts a new episode, whose drawn robot the next physics block steps. Each block
+    returns its seconds; ``physics_block.end`` holds the last blocks' end ``qpos``
+    (``"env"``, ``"replay"``). Setting each step's friction costs the physics block ~1 us.
+    """
+    from aecom_gym.envs.physics import SingleWorld
+    from aecom_gym.friction import CapstanFriction
+
+    env = gym.make(env_id, action_mode=mode).unwrapped
+    if env.flight_ticks != 1:
+        raise ValueError("the replay assumes one flight-controller tick per control step")
+    env.reset(seed=0)
+    actions = _flying_actions(env, steps)
+    pilot = _hover_pilot(env)
+    twin = mujoco.MjData(env.model)
+    twin_physics = SingleWorld(env.model, twin)
+    world_0 = np.zeros(1, int)
+    ctrls = np.empty((steps, env.model.nu))
+    skips = np.zeros((steps, 1), dtype=bool)
+    # the friction each step's physics ran with: the plant rewrites both before its substeps,
+    # and a replay with the reset's zero bounds would time a model without the friction rows
+    m = env.model
+    slots = CapstanFriction(m).coefficient_slots
+    bounds = np.empty((steps, m.ntendon))
+    coefficients = np.empty((steps, slots.size))
+
+    def env_block():
+        # a fresh episode first: reset draws the episode's robot into the model, which the
+        # replay then steps (a reset after the block would hand it the next episode's robot)
+        env.reset()
+        mujoco.mj_copyData(twin, env.model, env.data)
+        elapsed = 0.0
+        for k, action in enumerate(actions):
+            if pilot is not None:  # outside the timed call
+                action[:4] = pilot(env.data)
+            if env.plant.floor_gate is not None:  # the gate's decision, for the replay
+                height = env.robot.ids.root_position.start + 2  # the UAV's z
+                skips[k] = env.plant.floor_gate.clear(env.data.qpos[height:height + 1],
+                                                      env.data.qvel[height:height + 1])
+            t = time.perf_counter()
+            terminated = env.step(action)[2]
+            elapsed += time.perf_counter() - t
+            if terminated:  # a crashed robot's physics (floor contacts) is not flight
+                raise RuntimeError(f"{env_id} ({mode}): the episode ended at step {k} of the "
+                                   "benchmark; it would not time flight")
+            ctrls[k] = env.data.ctrl
+            bounds[k] = m.tendon_frictionloss
+            coefficients[k] = m.wrap_prm[slots]
+        end["env"] = env.data.qpos.copy()
+        return elapsed
+
+    def physics_block():
+        saved = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
+        t = time.perf_counter()
+        for k in range(steps):
+            twin.ctrl[:] = ctrls[k]
+            m.tendon_frictionloss[:] = bounds[k]
+            m.wrap_prm[slots] = coefficients[k]
+            twin_physics.step(world_0, env.substeps, skips[k])
+        elapsed = time.perf_counter() - t
+        m.tendon_frictionloss[:], m.wrap_prm[:] = saved
+        end["replay"] = twin.qpos.copy()
+        return elapsed
+
+    end: dict[str, np.ndarray] = {}
+    physics_block.end = end
+    return env_block, physics_block, env.dt
+
+
+def _flying_actions(env, steps: int) -> np.ndarray:
+    """Random tendon (and set-point offset) commands; the UAV channels of the modes that fly
+    the UAV from the action are overwritten by ``_hover_pilot`` step by step."""
+    rng = np.random.default_rng(0)
+    return rng.uniform(-0.3, 0.3, (steps, env.action_space.shape[0])).astype(np.float32)
+
+
+def _hover_pilot(env):
+    """For ``rotors`` and ``ctbr`` modes, a function of the true state (``MjData``) -> the
+    action's 4 UAV channels that hold the hover, so that the benchmark times flight, not a
+    robot lying on the floor; None in the modes whose built-in flight controller holds it.
+
+    rotors: a second instance of the env's sliding-mode flight controller. ctbr: a PD position
+    loop through small tilt angles and a proportional attitude loop to body rates.
+    """
+    from aecom_gym.control.flight import FlightParams, SlidingModeFlightController
+
+    mode, acts, ids = env.actions.mode, env.actions, env.robot.ids
+    params = FlightParams.from_model(env.model)
+    pos, vel, att, rates = ids.root_position, ids.root_velocity, ids.root_quat, ids.root_rates
+    setpoint, g = env.data.qpos[pos].copy(), -env.model.opt.gravity[2]
+    if mode == "rotors":
+        flight = SlidingModeFlightController(params)
+
+        def rotors(d):
+            thrusts = flight(d.qpos[pos], d.qvel[vel], d.qpos[att], d.qvel[rates], setpoint,
+                             dt=env.dt)
+            return 2.0 * thrusts / acts.max_thrust - 1.0
+
+        return rotors
+    if mode != "ctbr":
+        return None
+
+    def ctbr(d):
+        w, x, y, z = d.qpos[att]
+        roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        acc = 2.0 * (setpoint - d.qpos[pos]) - 1.5 * d.qvel[vel]  # m/s^2, world
+        collective = params.mass * (g + acc[2]) / (np.cos(roll) * np.cos(pitch))
+        # small angles, heading ~0: a_x ~ g pitch, a_y ~ -g roll
+        att_error = np.array([-acc[1] / g - roll, acc[0] / g - pitch, -yaw])
+        rates = 6.0 * att_error / np.asarray(acts.rate_limit)
+        return np.concatenate([[collective / (2.0 * acts.max_thrust) - 1.0], rates])
+
+    return ctbr
