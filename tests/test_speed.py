@@ -226,12 +226,16 @@ def test_against_measures_a_tree_and_tabulates_medians():
 
     from aecom_gym.studies import speed_against
 
-    run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT, ["10"]))
+    run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT,
+                                      ["10", speed_against.VECTOR_ID]))
     assert set(run["ids"]) == set(aecom_gym.ENV_IDS) and _positive(run["vector"])
     for row in run["ids"].values():
         # A ratio of two 10-step timings on a shared machine can land either side of
         # 1.0, so the test checks that it is measured, not what it is.
         assert _positive(row["steps_per_s"]) and _positive(row["over_physics"])
+        # the physics rate is the same measurement: steps/s times the step over its physics
+        assert row["physics_per_s"] == pytest.approx(row["steps_per_s"] * row["over_physics"],
+                                                     rel=1e-9)
     fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
                                                                    "abc": (0.5, 0.5)},
             "runs": {"this": [run, run, run], "abc": [run, run, run]}}
@@ -239,6 +243,11 @@ def test_against_measures_a_tree_and_tabulates_medians():
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table
+    # the ceiling row: this checkout's physics alone over the other's vector env, by round
+    physics = run["ids"][speed_against.VECTOR_ID]["physics_per_s"]
+    ceiling = physics / run["vector"]
+    assert (f"naive physics alone, steps/s (against the other's vector env) | {physics:,.0f} | "
+            f"{run['vector']:,.0f} | {ceiling:.2f}x ({ceiling:.2f}-{ceiling:.2f}) |") in table
 
 
 def test_against_an_unknown_revision_says_so():

@@ -20,6 +20,12 @@ are wall time, as a user waits for them, measured one process at a time.
 - **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` alone on the
   states the env visited, with the friction bounds those steps used: what the env adds to
   MuJoCo.
+- **the vector env's ceiling**: this checkout's naive physics alone of a hover-bend world-step
+  (the same replay, as steps/s) over the other commit's whole vector-env world-step, round by
+  round. Below 1.0, no change outside MuJoCo can bring the vector env to the other's speed: the
+  env's own physics costs 0.88-0.91x the naive replay
+  (``python -m aecom_gym.studies.speed_split ID --physics``), and a world-step is its physics
+  plus the env's share of Python.
 - **first use**: a new process's ``import aecom_gym``, ``gym.make``, ``reset`` and one
   ``step``, with an empty numba cache (cold: compiles every kernel) and again with the cache
   it wrote (warm: what every later process pays).
@@ -36,6 +42,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the env ID of the vector-env rows
+VECTOR_ID = "AeCoM/hover-bend-v0"
 
 #: run in a fresh process with the measured tree first on sys.path; prints one JSON line
 _MEASURE = r"""
@@ -81,7 +89,9 @@ def single(env_id):
         mujoco.mj_step(m, scratch, nstep=substeps)
         physics += time.process_time() - t
     env.close()
-    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / (physics / len(states))}
+    physics_s = physics / len(states)
+    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / physics_s,
+            "physics_per_s": 1.0 / physics_s}
 
 def vector(env_id, n_envs=8, vsteps=None):
     vsteps = vsteps or max(steps // 3, 30)
@@ -99,7 +109,7 @@ def vector(env_id, n_envs=8, vsteps=None):
     return n_envs * vsteps / dt
 
 out = {"ids": {i: single(i) for i in aecom_gym.ENV_IDS},
-       "vector": vector("AeCoM/hover-bend-v0")}
+       "vector": vector(sys.argv[2])}
 print(json.dumps(out))
 """
 
@@ -168,7 +178,7 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
             trees = {"this": ROOT, rev: other}
             runs: dict[str, list[dict]] = {k: [] for k in trees}
             for r in range(rounds):  # both at once: the same drift of the host for both
-                procs = {name: _start(_MEASURE, tree, [str(steps)])
+                procs = {name: _start(_MEASURE, tree, [str(steps), VECTOR_ID])
                          for name, tree in trees.items()}
                 for name, proc in procs.items():
                     runs[name].append(json.loads(_finish(proc, trees[name])))
@@ -215,6 +225,14 @@ def format_table(m: dict) -> str:
     ratio = _ratio(runs["this"], runs[rev], "vector")
     lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
                  f"{ratio} |")
+    # the vector env's ceiling: a world-step can be no faster than its physics alone
+    ceiling = [a["ids"][VECTOR_ID]["physics_per_s"] / b["vector"]
+               for a, b in zip(runs["this"], runs[rev], strict=True)]
+    physics = _median(runs["this"], "ids", VECTOR_ID, "physics_per_s")
+    lines.append(f"| 8-world vector env's ceiling: {VECTOR_ID}'s naive physics alone, "
+                 f"steps/s (against the other's vector env) | {physics[0]:,.0f} | "
+                 f"{theirs[0]:,.0f} | {statistics.median(ceiling):.2f}x "
+                 f"({min(ceiling):.2f}-{max(ceiling):.2f}) |")
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
         lines.append(f"| {env_id}, env.step / naive physics | {ours[0]:.2f} | "
