@@ -256,3 +256,29 @@ def test_flight_inputs_into_a_wider_buffer_fill_its_first_columns_as_fresh_ones(
     for bad in (np.empty((n, 12)), np.empty((n + 1, 20))):
         with pytest.raises(ValueError, match="out must be"):
             made[1].flight_inputs(*args, out=bad)
+
+
+def test_true_signals_are_the_plants_buffers_and_sanitize_copies_them_finite():
+    """``SimPlant.true_signals`` refills the same arrays each call from the physics (no copy
+    per step), and with ``sanitize`` hands fresh, finite copies instead, the zero quaternion
+    of a blown-up IMU made the identity, leaving its own buffers as the physics left them."""
+    env = gym.make(HOVER)
+    env.reset(seed=0)
+    plant = env.unwrapped.plant
+    ids, d = plant.robot.ids, env.unwrapped.data
+    first = plant.true_signals(plant.tensions())
+    tip = first.tip_quat.copy()
+    env.step(env.action_space.sample())
+    again = plant.true_signals(plant.tensions())
+    assert all(getattr(again, k) is getattr(first, k) for k in SIGNALS if k != "tension")
+    np.testing.assert_array_equal(again.tip_quat[0], d.sensordata[ids.sensor["imu_tip_quat"]])
+    np.testing.assert_array_equal(again.spool[0], d.qpos[ids.spool_qpos])
+    assert not np.array_equal(again.tip_quat, tip)  # refilled, from the new state
+
+    d.sensordata[ids.sensor["imu_tip_quat"]] = 0.0  # a blown-up world: a zero quaternion
+    d.sensordata[ids.sensor["imu_body_gyro"]] = np.nan
+    clean = plant.true_signals(plant.tensions(), sanitize=True)
+    assert all(np.isfinite(getattr(clean, k)).all() for k in SIGNALS)
+    np.testing.assert_array_equal(clean.tip_quat[0], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(clean.body_gyro[0], [0.0, 0.0, 0.0])
+    assert clean.tip_quat is not first.tip_quat and np.isnan(first.body_gyro).all()

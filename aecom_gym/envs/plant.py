@@ -138,6 +138,7 @@ class SimPlant:
                                               for k in SIGNAL_SENSORS))
         position = ids.root_position
         self._position_cols = np.r_[position.start:position.stop, ids.spool_qpos]  # UAV, spools
+        self._bind_signals()
 
     def _build_timing(self, control_rate_hz: float, flight_rate_hz: float) -> None:
         # physics timestep < flight-controller tick < control step
@@ -344,29 +345,47 @@ class SimPlant:
         return None if ids.root_qpos is None else self.physics.qpos[:, ids.root_position]
 
     def true_signals(self, tension: np.ndarray, sanitize: bool = False) -> TrueSignals:
-        """What the sensors measure, exact, with the load cells' ``tension`` (N, 4) N."""
-        ph, layout, ids = self.physics, self._sensor_layout, self.robot.ids
-        # fresh C-ordered arrays: the kernels that read them then take one path, whatever N
-        n = self.num_worlds
-        sensors = np.empty((n, len(self._sensor_cols)))
-        position = np.empty((n, len(self._position_cols)))  # [UAV position, spools]
-        thrust = np.empty((n, len(ids.rotor_actuators)))  # the rotors' ctrl
+        """What the sensors measure, exact, with the load cells' ``tension`` (N, 4) N.
+
+        Its arrays are the plant's own buffers and views of the physics, rewritten by the next
+        call and by the next physics step: copy what outlives the control step. With
+        ``sanitize`` (some world diverged) the gathered ones are fresh copies, their numbers
+        finite."""
+        ph, ids, sig = self.physics, self.robot.ids, self._signals
         _gather(ph.sensordata, self._sensor_cols, ph.qpos, self._position_cols, ph.ctrl,
-                ids.rotor_actuators, sensors, position, thrust)
-        velocity = ph.qvel[:, ids.root_velocity]
-        if sanitize:  # a diverged world: keep its numbers finite (its outputs are discarded)
-            sensors, position, velocity = (np.nan_to_num(x, posinf=0, neginf=0)
-                                           for x in (sensors, position, velocity))
-            for name in ("imu_tip_quat", "imu_body_quat"):  # zero quaternions: the identity
-                q = layout[name]
-                sensors[:, q.start] += ~np.abs(sensors[:, q]).any(axis=1)
+                ids.rotor_actuators, self._signal_blocks[0], self._signal_blocks[1],
+                sig.rotor_thrust)
+        sig.tension = tension
+        if not sanitize:
+            return sig
+        # a diverged world: keep its numbers finite (its outputs are discarded)
+        sensors, position, velocity = (np.nan_to_num(x, posinf=0, neginf=0)
+                                       for x in (*self._signal_blocks, sig.uav_velocity))
+        for name in ("imu_tip_quat", "imu_body_quat"):  # zero quaternions: the identity
+            q = self._sensor_layout[name]
+            sensors[:, q.start] += ~np.abs(sensors[:, q]).any(axis=1)
+        return self._signals_of(sensors, position, velocity, sig.rotor_thrust.copy(), tension)
+
+    def _bind_signals(self) -> None:
+        """``true_signals``' buffers, filled by one gather kernel per call (C-ordered, so the
+        kernels that read them take one path, whatever N), and their ``TrueSignals``."""
+        n, ids = self.num_worlds, self.robot.ids
+        self._signal_blocks = (np.empty((n, len(self._sensor_cols))),
+                               np.empty((n, len(self._position_cols))))  # [UAV position, spools]
+        self._signals = self._signals_of(*self._signal_blocks,
+                                         self.physics.qvel[:, ids.root_velocity],
+                                         np.empty((n, len(ids.rotor_actuators))),
+                                         np.zeros((n, 4)))
+
+    def _signals_of(self, sensors, position, velocity, thrust, tension) -> TrueSignals:
+        layout = self._sensor_layout
         return TrueSignals(
             tip_quat=sensors[:, layout["imu_tip_quat"]],
             body_quat=sensors[:, layout["imu_body_quat"]],
             body_gyro=sensors[:, layout["imu_body_gyro"]],
             tip_accel=sensors[:, layout["imu_tip_accel"]],
             uav_position=position[:, 0:3], uav_velocity=velocity, spool=position[:, 3:7],
-            tension=tension, imu_position=ph.site_xpos[:, ids.imu_tip_site],
+            tension=tension, imu_position=self.physics.site_xpos[:, self.robot.ids.imu_tip_site],
             # the rotors' commanded thrusts: their speeds (the 40 ms motor lag aside)
             rotor_thrust=thrust)
 
@@ -403,6 +422,7 @@ class SimPlant:
         self.__dict__.update(state)
         # views of the unpickled MjData
         self.physics = with_hole_friction(SingleWorld(self.model, self.data), self.models)
+        self._bind_signals()
 
     # ----------------------------------------------------------------- per-world state
     def plant_states(self) -> dict:
