@@ -229,13 +229,12 @@ def test_against_measures_a_tree_and_tabulates_medians():
     run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT,
                                       ["10", speed_against.VECTOR_ID]))
     assert set(run["ids"]) == set(aecom_gym.ENV_IDS) and _positive(run["vector"])
+    # this tree's MuJoCo stepping is part of its world-step: its rate is the faster
+    assert _positive(run["vector_physics"]) and run["vector_physics"] > run["vector"]
     for row in run["ids"].values():
         # A ratio of two 10-step timings on a shared machine can land either side of
         # 1.0, so the test checks that it is measured, not what it is.
         assert _positive(row["steps_per_s"]) and _positive(row["over_physics"])
-        # the physics rate is the same measurement: steps/s times the step over its physics
-        assert row["physics_per_s"] == pytest.approx(row["steps_per_s"] * row["over_physics"],
-                                                     rel=1e-9)
     fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
                                                                    "abc": (0.5, 0.5)},
             "runs": {"this": [run, run, run], "abc": [run, run, run]}}
@@ -243,11 +242,11 @@ def test_against_measures_a_tree_and_tabulates_medians():
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table
-    # the ceiling row: this checkout's physics alone over the other's vector env, by round
-    physics = run["ids"][speed_against.VECTOR_ID]["physics_per_s"]
-    ceiling = physics / run["vector"]
-    assert (f"naive physics alone, steps/s (against the other's vector env) | {physics:,.0f} | "
-            f"{run['vector']:,.0f} | {ceiling:.2f}x ({ceiling:.2f}-{ceiling:.2f}) |") in table
+    # the ceiling row: this checkout's MuJoCo stepping alone over the other's vector env
+    physics, ceiling = run["vector_physics"], run["vector_physics"] / run["vector"]
+    assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "
+            f"{physics:,.0f} | {run['vector']:,.0f} | {ceiling:.2f}x "
+            f"({ceiling:.2f}-{ceiling:.2f}) |") in table
 
 
 def test_against_an_unknown_revision_says_so():

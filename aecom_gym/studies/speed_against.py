@@ -20,12 +20,11 @@ are wall time, as a user waits for them, measured one process at a time.
 - **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` alone on the
   states the env visited, with the friction bounds those steps used: what the env adds to
   MuJoCo.
-- **the vector env's ceiling**: this checkout's naive physics alone of a hover-bend world-step
-  (the same replay, as steps/s) over the other commit's whole vector-env world-step, round by
-  round. Below 1.0, no change outside MuJoCo can bring the vector env to the other's speed: the
-  env's own physics costs 0.88-0.91x the naive replay
-  (``python -m aecom_gym.studies.speed_split ID --physics``), and a world-step is its physics
-  plus the env's share of Python.
+- **the vector env's ceiling**: the CPU time of this checkout's MuJoCo stepping inside that
+  vector env (its physics backend's ``step``, timed in the same run), as world-steps/s, over
+  the other commit's whole vector-env world-step, round by round: the speed the vector env
+  would reach with no Python at all. Below 1.0, no change outside MuJoCo's stepping can bring
+  the vector env to the other's speed.
 - **first use**: a new process's ``import aecom_gym``, ``gym.make``, ``reset`` and one
   ``step``, with an empty numba cache (cold: compiles every kernel) and again with the cache
   it wrote (warm: what every later process pays).
@@ -89,9 +88,23 @@ def single(env_id):
         mujoco.mj_step(m, scratch, nstep=substeps)
         physics += time.process_time() - t
     env.close()
-    physics_s = physics / len(states)
-    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / physics_s,
-            "physics_per_s": 1.0 / physics_s}
+    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / (physics / len(states))}
+
+# a list whose one entry adds up the CPU time of this tree's MuJoCo stepping in a vector env
+# (its plant's physics backend, under the hole friction's refresh, wrapped); None in a tree
+# without that backend (another commit)
+def physics_clock(envs):
+    plant = getattr(getattr(envs.unwrapped, "env", None), "plant", None)
+    if plant is None:
+        return None
+    backend = getattr(plant.physics, "inner", plant.physics)
+    spent, step = [0.0], backend.step
+    def timed(*args, **kwargs):
+        t = time.process_time()
+        step(*args, **kwargs)
+        spent[0] += time.process_time() - t
+    backend.step = timed
+    return spent
 
 def vector(env_id, n_envs=8, vsteps=None):
     vsteps = vsteps or max(steps // 3, 30)
@@ -101,15 +114,17 @@ def vector(env_id, n_envs=8, vsteps=None):
     shape = envs.action_space.shape
     for _ in range(10):
         envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
+    clock = physics_clock(envs)
     t = time.process_time()
     for _ in range(vsteps):
         envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
     dt = time.process_time() - t
     envs.close()
-    return n_envs * vsteps / dt
+    return n_envs * vsteps / dt, None if clock is None else n_envs * vsteps / clock[0]
 
+world_steps, physics_steps = vector(sys.argv[2])
 out = {"ids": {i: single(i) for i in aecom_gym.ENV_IDS},
-       "vector": vector(sys.argv[2])}
+       "vector": world_steps, "vector_physics": physics_steps}
 print(json.dumps(out))
 """
 
@@ -226,11 +241,11 @@ def format_table(m: dict) -> str:
     lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
                  f"{ratio} |")
     # the vector env's ceiling: a world-step can be no faster than its physics alone
-    ceiling = [a["ids"][VECTOR_ID]["physics_per_s"] / b["vector"]
+    ceiling = [a["vector_physics"] / b["vector"]
                for a, b in zip(runs["this"], runs[rev], strict=True)]
-    physics = _median(runs["this"], "ids", VECTOR_ID, "physics_per_s")
-    lines.append(f"| 8-world vector env's ceiling: {VECTOR_ID}'s naive physics alone, "
-                 f"steps/s (against the other's vector env) | {physics[0]:,.0f} | "
+    physics = _median(runs["this"], "vector_physics")
+    lines.append(f"| 8-world vector env's ceiling: its MuJoCo stepping alone, world-steps/s "
+                 f"(against the other's whole vector env) | {physics[0]:,.0f} | "
                  f"{theirs[0]:,.0f} | {statistics.median(ceiling):.2f}x "
                  f"({min(ceiling):.2f}-{max(ceiling):.2f}) |")
     for env_id in runs["this"][0]["ids"]:
