@@ -17,7 +17,7 @@ import pytest
 import aecom_gym
 from aecom_gym.studies import speed as bench
 from aecom_gym.studies.speed import BLOCK_BEGIN, BLOCK_END, write_page
-from aecom_gym.studies.speed_replay import _env_and_physics_blocks, _flying_actions, _hover_pilot
+from aecom_gym.studies.speed_replay import _flying_actions, _hover_pilot, _replayed_block
 from aecom_gym.tasks.actions import ACTION_MODES
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
@@ -161,13 +161,14 @@ def test_bench_actions_keep_every_mode_flying(env_id, mode):
 def test_physics_replay_is_the_physics_the_env_ran(env_id, mode):
     """The "its physics" column replays exactly what the env's steps handed MuJoCo (the
     episode's drawn robot, each step's hole-friction bounds and coefficients, the controls, the
-    floor gate), so it ends where the env ended, bit for bit, twice in a row; a replay with the
-    reset's zero friction bounds would time a model without its friction rows."""
-    env_block, physics_block, _ = _env_and_physics_blocks(env_id, mode, 25)
+    floor gate), so it ends where the env ended, bit for bit, in two episodes in a row; a
+    replay with the reset's zero friction bounds would time a model without its friction
+    rows."""
+    block, _ = _replayed_block(env_id, mode, 25)
     for _ in range(2):
-        assert env_block() > 0 and physics_block() > 0
-        end = physics_block.end
-        assert np.array_equal(end["env"], end["replay"])
+        env_s, physics_s = block()
+        assert env_s > 0 and physics_s > 0
+        assert np.array_equal(block.end["env"], block.end["replay"])
 
 
 def test_cost_split_parts_add_up_to_the_step(quick):

@@ -1,11 +1,13 @@
 """``env.step`` against the physics it runs, replayed alone: the speed benchmark's first table
 (``aecom_gym.studies.speed``).
 
-For each (env ID, action mode) row, an env block times ``env.step`` in flight and records what
-each step handed MuJoCo (the controls, the hole friction's bounds and coefficients, the floor
-gate's decision); a physics block steps a copy of the block's start state through exactly
-those, by the env's own physics step, and ends in the same state bit for bit
-(``tests/test_speed.py``). The difference of the two times is what the env adds to its physics.
+For each (env ID, action mode) row, a block runs ``env.step`` in flight, and after each step
+replays that step's physics on a twin ``MjData``: the same model (the episode's drawn robot and
+the hole friction's bounds and coefficients, as that step set them), the step's controls, the
+floor gate's decision, by the env's own physics step. The twin ends where the env ended, bit
+for bit (``tests/test_speed.py``). Each step and its replay run back to back, so both see the
+same drift of a shared host and the same state of the caches after the env's Python. The
+difference of the two times is what the env adds to its physics.
 """
 
 from __future__ import annotations
@@ -23,14 +25,15 @@ def env_vs_physics(rows: list[tuple[str, str]], steps: int, repeats: int) -> lis
     mode) row. The rows' blocks run round-robin, ``repeats`` rounds, and each figure is the
     median over the rounds, so a slow spell of the machine spoils a round of every row rather
     than every round of one row."""
-    blocks = [_env_and_physics_blocks(env_id, mode, steps) for env_id, mode in rows]
+    blocks = [_replayed_block(env_id, mode, steps) for env_id, mode in rows]
     times = [([], []) for _ in rows]
     for _ in range(repeats):
-        for (env_block, physics_block, _), (env_t, phys_t) in zip(blocks, times, strict=True):
-            env_t.append(env_block() / steps)
-            phys_t.append(physics_block() / steps)
+        for (block, _), (env_t, phys_t) in zip(blocks, times, strict=True):
+            env_s, physics_s = block()
+            env_t.append(env_s / steps)
+            phys_t.append(physics_s / steps)
     out = []
-    for (env_id, mode), (_, _, dt), (env_t, phys_t) in zip(rows, blocks, times, strict=True):
+    for (env_id, mode), (_, dt), (env_t, phys_t) in zip(rows, blocks, times, strict=True):
         step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
         out.append({"env": env_id, "mode": mode, "step_us": 1e6 * step_s,
                     "physics_us": 1e6 * phys_s, "ratio": step_s / phys_s,
@@ -38,20 +41,17 @@ def env_vs_physics(rows: list[tuple[str, str]], steps: int, repeats: int) -> lis
     return out
 
 
-def _env_and_physics_blocks(env_id: str, mode: str, steps: int):
-    """(env block, physics block, control period): the env block times ``steps`` calls of
-    ``env.step`` and records the controls each applied (at the default rates one
-    flight-controller tick per step, so ``data.ctrl`` after the step); the physics block steps a
-    copy of the env block's start state through exactly those controls and the hole friction
-    each step set (its bounds and its hole tendons' coefficients), by the env's own physics step
-    (``SingleWorld.step``: sensors in the last substep only, collision detection skipped where
-    the env's floor gate skipped it), so it ends in the env block's end state bit for bit. Each
-    env block starts a new episode, whose drawn robot the next physics block steps. Each block
-    returns its seconds; ``physics_block.end`` holds the last blocks' end ``qpos``
-    (``"env"``, ``"replay"``). Setting each step's friction costs the physics block ~1 us.
-    """
+def _replayed_block(env_id: str, mode: str, steps: int):
+    """(block, control period): each call of ``block()`` starts a new episode and runs
+    ``steps`` calls of ``env.step``, each followed by its replay on a twin that started from
+    the episode's start state: the twin gets the controls the step applied (at the default
+    rates one flight-controller tick per step, so ``data.ctrl`` after the step) and steps
+    ``substeps`` by the env's own physics step (``SingleWorld.step``: sensors in the last
+    substep only, collision detection skipped where the env's floor gate skipped it) on the
+    env's model, which still holds that step's hole friction. It returns (seconds in
+    ``env.step``, seconds in the replays); ``block.end`` holds the last call's end ``qpos``
+    (``"env"``, ``"replay"``)."""
     from aecom_gym.envs.physics import SingleWorld
-    from aecom_gym.friction import CapstanFriction
 
     env = gym.make(env_id, action_mode=mode).unwrapped
     if env.flight_ticks != 1:
@@ -61,57 +61,33 @@ def _env_and_physics_blocks(env_id: str, mode: str, steps: int):
     pilot = _hover_pilot(env)
     twin = mujoco.MjData(env.model)
     twin_physics = SingleWorld(env.model, twin)
-    world_0 = np.zeros(1, int)
-    ctrls = np.empty((steps, env.model.nu))
-    skips = np.zeros((steps, 1), dtype=bool)
-    # the friction each step's physics ran with: the plant rewrites both before its substeps,
-    # and a replay with the reset's zero bounds would time a model without the friction rows
-    m = env.model
-    slots = CapstanFriction(m).coefficient_slots
-    bounds = np.empty((steps, m.ntendon))
-    coefficients = np.empty((steps, slots.size))
+    world_0, skip = np.zeros(1, int), np.zeros(1, dtype=bool)
+    gate, height = env.plant.floor_gate, env.robot.ids.root_position.start + 2  # the UAV's z
 
-    def env_block():
-        # a fresh episode first: reset draws the episode's robot into the model, which the
-        # replay then steps (a reset after the block would hand it the next episode's robot)
-        env.reset()
+    def block():
+        env.reset()  # the episode's robot is drawn into the model, which the twin shares
         mujoco.mj_copyData(twin, env.model, env.data)
-        elapsed = 0.0
+        env_s = physics_s = 0.0
         for k, action in enumerate(actions):
             if pilot is not None:  # outside the timed call
                 action[:4] = pilot(env.data)
-            if env.plant.floor_gate is not None:  # the gate's decision, for the replay
-                height = env.robot.ids.root_position.start + 2  # the UAV's z
-                skips[k] = env.plant.floor_gate.clear(env.data.qpos[height:height + 1],
-                                                      env.data.qvel[height:height + 1])
+            if gate is not None:  # the gate's decision, for the replay
+                skip[:] = gate.clear(env.data.qpos[height:height + 1],
+                                     env.data.qvel[height:height + 1])
             t = time.perf_counter()
             terminated = env.step(action)[2]
-            elapsed += time.perf_counter() - t
+            env_s += time.perf_counter() - t
             if terminated:  # a crashed robot's physics (floor contacts) is not flight
                 raise RuntimeError(f"{env_id} ({mode}): the episode ended at step {k} of the "
                                    "benchmark; it would not time flight")
-            ctrls[k] = env.data.ctrl
-            bounds[k] = m.tendon_frictionloss
-            coefficients[k] = m.wrap_prm[slots]
-        end["env"] = env.data.qpos.copy()
-        return elapsed
+            twin.ctrl[:] = env.data.ctrl
+            t = time.perf_counter()
+            twin_physics.step(world_0, env.substeps, skip)
+            physics_s += time.perf_counter() - t
+        block.end = {"env": env.data.qpos.copy(), "replay": twin.qpos.copy()}
+        return env_s, physics_s
 
-    def physics_block():
-        saved = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
-        t = time.perf_counter()
-        for k in range(steps):
-            twin.ctrl[:] = ctrls[k]
-            m.tendon_frictionloss[:] = bounds[k]
-            m.wrap_prm[slots] = coefficients[k]
-            twin_physics.step(world_0, env.substeps, skips[k])
-        elapsed = time.perf_counter() - t
-        m.tendon_frictionloss[:], m.wrap_prm[:] = saved
-        end["replay"] = twin.qpos.copy()
-        return elapsed
-
-    end: dict[str, np.ndarray] = {}
-    physics_block.end = end
-    return env_block, physics_block, env.dt
+    return block, env.dt
 
 
 def _flying_actions(env, steps: int) -> np.ndarray:
