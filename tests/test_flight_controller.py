@@ -497,4 +497,3 @@ def test_kernels_run_the_same_code_as_python(params, tmp_path):
         assert hasattr(kernels.flight_tick, "py_func")  # this process ran the compiled code
     assert np.any(compiled[first_tick] == 0)  # both mixer paths ran
     np.testing.assert_allclose(np.load(path), compiled, rtol=0, atol=1e-12)
-
