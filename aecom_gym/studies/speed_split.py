@@ -154,9 +154,10 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
 
 def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[float, float]:
     """(us per control step of the env's own ``mj_step`` calls, us of ``mj_step(nstep=
-    substeps)`` replayed back to back on the states those steps started from, with the
-    friction bounds they used), in one process under random actions: what the env's physics
-    costs against the naive physics ``python -m aecom_gym.bench`` divides by."""
+    substeps)`` from the state each step started from, replayed right after that step on a
+    scratch ``MjData``, on the model as the step left it: the episode's drawn robot and the
+    step's hole friction), in one process under random actions: what the env's physics costs
+    against the naive physics ``python -m aecom_gym.bench`` divides by."""
     env = gym.make(env_id, action_mode=action_mode)
     u = env.unwrapped
     rng = np.random.default_rng(0)
@@ -172,20 +173,18 @@ def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[f
     world._mj_step = timed  # the instance attribute shadows the method
     m, d = u.model, u.data
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    states, in_env = [], 0.0
+    scratch, s = mujoco.MjData(m), np.empty(mujoco.mj_stateSize(m, kind))
+    in_env = replay = 0.0
     for i in range(20 + steps):  # the first 20 load the kernels
-        s = np.empty(mujoco.mj_stateSize(m, kind))
         mujoco.mj_getState(m, d, s, kind)
         spent[0] = 0.0
         _, _, term, trunc, _ = env.step(_random_action(env, rng))
-        if i >= 20:
-            states.append((s, m.tendon_frictionloss.copy()))
+        if i >= 20:  # before a reset draws the next episode's robot into the model
             in_env += spent[0]
+            replay += _replayed(m, scratch, s, m.tendon_frictionloss, u.frame_skip)
         if term or trunc:
             env.reset()
     del world._mj_step
-    scratch = mujoco.MjData(m)
-    replay = sum(_replayed(m, scratch, s, loss, u.frame_skip) for s, loss in states)
     env.close()
     return 1e6 * in_env / steps, 1e6 * replay / steps
 
