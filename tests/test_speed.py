@@ -236,6 +236,8 @@ def test_against_measures_a_tree_and_tabulates_medians():
         # A ratio of two 10-step timings on a shared machine can land either side of
         # 1.0, so the test checks that it is measured, not what it is.
         assert _positive(row["steps_per_s"]) and _positive(row["over_physics"])
+        # the naive replay is the physics each step ran: it ends where the env ended
+        assert row["replay_exact"] == 1.0
     fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
                                                                    "abc": (0.5, 0.5)},
             "runs": {"this": [run, run, run], "abc": [run, run, run]}}
@@ -243,6 +245,9 @@ def test_against_measures_a_tree_and_tabulates_medians():
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table
+    over = run["ids"]["AeCoM/aerial-grasp-v0"]["over_physics"]
+    assert (f"| AeCoM/aerial-grasp-v0, env.step / naive physics (replays ending in the env's "
+            f"state bit for bit: 100% / 100%) | {over:.2f} | {over:.2f} | |") in table
     # the ceiling row: this checkout's MuJoCo stepping alone over the other's vector env
     physics, ceiling = run["vector_physics"], run["vector_physics"] / run["vector"]
     assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "

@@ -17,9 +17,12 @@ are wall time, as a user waits for them, measured one process at a time.
 - **steps/s**: ``env.step`` calls per CPU second, episodes reset as they end (in the time).
 - **vector env, per world-step**: ``gym.make_vec(id, 8, vectorization_mode="vector_entry_point")``
   world-steps per CPU second.
-- **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` alone on the
-  states the env visited, with the friction bounds those steps used: what the env adds to
-  MuJoCo.
+- **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` replaying the
+  physics of the same steps, each step followed at once by its replay: from the state the step
+  started in, with the inputs it applied and the model as it left it (the episode's drawn
+  robot, the hole friction's bounds and coefficients). What the env adds to MuJoCo. In this
+  checkout the replay ends in the env's state bit for bit (``replay_exact``, the share of
+  steps that did; the env's physics skips work, never changes it).
 - **the vector env's ceiling**: the CPU time of this checkout's MuJoCo stepping inside that
   vector env (its physics backend's ``step``, timed in the same run), as world-steps/s, over
   the other commit's whole vector-env world-step, round by round: the speed the vector env
@@ -69,26 +72,37 @@ def single(env_id):
         if term or trunc:
             env.reset()
     step_s = (time.process_time() - t) / n
-    # the naive physics: the same model on the states this env visits, friction bounds as set
+    # the naive physics, step by step: each env.step of a second block is followed at once by
+    # mj_step(nstep=substeps) from the state it started in, with the inputs it applied (ctrl,
+    # applied forces) and the model as it left it (the episode's robot, the hole friction's
+    # bounds and coefficients that step set): the physics that step ran, without the env's
+    # skipped work. Back to back, so both see the same drift of the host.
     m, d = u.model, u.data
     substeps = int(round(u.dt / m.opt.timestep))
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    states = []
-    for _ in range(60):
-        env.step(act(env, rng))
-        s = np.empty(mujoco.mj_stateSize(m, kind))
-        mujoco.mj_getState(m, d, s, kind)
-        states.append((s, m.tendon_frictionloss.copy()))
-    scratch = mujoco.MjData(m)
-    physics = 0.0
-    for s, loss in states:
-        mujoco.mj_setState(m, scratch, s, kind)
-        m.tendon_frictionloss[:] = loss
+    whole, inputs = mujoco.mjtState.mjSTATE_INTEGRATION, mujoco.mjtState.mjSTATE_USER
+    start = np.empty(mujoco.mj_stateSize(m, whole))
+    applied = np.empty(mujoco.mj_stateSize(m, inputs))
+    twin = mujoco.MjData(m)
+    env_s = physics = 0.0
+    exact = 0
+    for _ in range(steps):
+        mujoco.mj_getState(m, d, start, whole)
         t = time.process_time()
-        mujoco.mj_step(m, scratch, nstep=substeps)
+        _, _, term, trunc, _ = env.step(act(env, rng))
+        env_s += time.process_time() - t
+        mujoco.mj_setState(m, twin, start, whole)
+        mujoco.mj_getState(m, d, applied, inputs)
+        mujoco.mj_setState(m, twin, applied, inputs)
+        t = time.process_time()
+        mujoco.mj_step(m, twin, nstep=substeps)
         physics += time.process_time() - t
+        exact += bool(np.array_equal(twin.qpos, d.qpos) and np.array_equal(twin.qvel, d.qvel))
+        if term or trunc:
+            env.reset()
     env.close()
-    return {"steps_per_s": 1.0 / step_s, "over_physics": step_s / (physics / len(states))}
+    # replay_exact: the share of steps whose replay ended in the env's state bit for bit
+    return {"steps_per_s": 1.0 / step_s, "over_physics": env_s / physics,
+            "replay_exact": exact / steps}
 
 # a list whose one entry adds up the CPU time of this tree's MuJoCo stepping in a vector env
 # (its plant's physics backend, under the hole friction's refresh, wrapped); None in a tree
@@ -250,8 +264,11 @@ def format_table(m: dict) -> str:
                  f"({min(ceiling):.2f}-{max(ceiling):.2f}) |")
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
-        lines.append(f"| {env_id}, env.step / naive physics | {ours[0]:.2f} | "
-                     f"{theirs[0]:.2f} | |")
+        # the replay is the physics the env ran only where it ends in the env's state
+        exact = (min(_values(runs[k], "ids", env_id, "replay_exact")) for k in ("this", rev))
+        lines.append(f"| {env_id}, env.step / naive physics (replays ending in the env's "
+                     "state bit for bit: {:.0%} / {:.0%}) | ".format(*exact)
+                     + f"{ours[0]:.2f} | {theirs[0]:.2f} | |")
     for i, kind in enumerate(("cold cache", "warm cache")):
         lines.append(f"| first make + reset + step in a new process, {kind} (s, wall) | "
                      f"{m['first_use']['this'][i]:.2f} | {m['first_use'][rev][i]:.2f} | |")
