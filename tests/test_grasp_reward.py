@@ -74,3 +74,26 @@ def test_staged_env_sums_its_terms_and_ranks_the_state_machine_above_random():
     assert returns["grasp-fsm"][1] and not returns["random"][1]
     assert returns["grasp-fsm"][0] > 10 * max(returns["random"][0], 100.0)
     env.close()
+
+
+def test_info_reports_the_grasp_and_the_object_height_from_the_physics():
+    from aecom_gym.tasks.aerial_grasp import OBJECT_HALF, TABLE_HEIGHT
+
+    env = gym.make("AeCoM/aerial-grasp-v0")
+    u = env.unwrapped
+    fsm = make_baseline(env, "grasp-fsm")
+    obs, _ = env.reset(seed=1000)
+    fsm.reset()
+    sensors = [u.model.sensor(f"finger_{side}_on_object").adr[0] for side in ("left", "right")]
+    seen_grasp, top = False, -1.0
+    for _ in range(600):
+        obs, _, terminated, truncated, info = env.step(fsm.predict(obs)[0])
+        both = bool((u.data.sensordata[sensors] > 0).all())
+        assert isinstance(info["grasped"], bool) and info["grasped"] == both
+        height = u.data.xpos[u.model.body("object").id, 2] - TABLE_HEIGHT - OBJECT_HALF
+        assert info["object_height"] == height
+        seen_grasp, top = seen_grasp or both, max(top, info["object_height"])
+        if terminated or truncated:
+            break
+    assert seen_grasp and top > 0.05  # the state machine grasps and lifts the cube
+    env.close()

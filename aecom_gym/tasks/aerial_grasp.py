@@ -164,15 +164,6 @@ class AerialGraspTask(Task):
         gripper = model.actuator("gripper")
         data.ctrl[gripper.id] = gripper.ctrlrange[1]  # open
 
-    @staticmethod
-    def _grasped(view) -> np.ndarray:
-        """(N,) whether both fingers touch the object."""
-        return (view.finger_contacts > 0).all(axis=1)
-
-    @staticmethod
-    def _object_height(obj: np.ndarray) -> np.ndarray:
-        return obj[:, 2] - TABLE_HEIGHT - OBJECT_HALF
-
     def observation(self, view) -> np.ndarray:
         obj = self.measured_object(view)
         # the fingers as the robot reports them, commanded (the reward reads the true opening)
@@ -192,9 +183,11 @@ class AerialGraspTask(Task):
         return {"reach": t[0], "grasp": t[1], "lift": t[2]}
 
     def info(self, view) -> dict[str, np.ndarray]:
-        obj = view.object_position
-        return {"is_success": self.state.succeeded.copy(), "grasped": self._grasped(view),
-                "object_height": self._object_height(obj), "object_position": obj}
+        obj, n = view.object_position, self.ctx.num_worlds
+        grasped, height = np.empty(n, dtype=bool), np.empty(n)
+        _info_terms(view.finger_contacts, obj, grasped, height)
+        return {"is_success": self.state.succeeded.copy(), "grasped": grasped,
+                "object_height": height, "object_position": obj}
 
     def markers(self, view):
         above = view.object_position[0] + np.array([0.0, 0.0, 0.05])
@@ -258,6 +251,15 @@ def _dense_terms(grasp, obj, contacts, lift_height, hold_time, dt, held_time, su
         out[2, n] = lift if grasped else 0.0
         out[3, n] = 1.0 if grasped else 0.0
         out[4, n] = lift
+
+
+@kernel
+def _info_terms(contacts, obj, grasped, height):
+    """``grasped`` (N,) whether both fingers touch the object (``contacts`` (N, 2)) and
+    ``height`` (N,) m of the object's centre ``obj`` (N, 3) over its rest on the table."""
+    for n in range(obj.shape[0]):
+        grasped[n] = contacts[n, 0] > 0 and contacts[n, 1] > 0
+        height[n] = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
 
 
 @kernel
