@@ -13,6 +13,8 @@ friction.
 from __future__ import annotations
 
 import argparse
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,7 +71,8 @@ class Cycle:
 
 def cycle(mu: float | None = None, tendon: int = 0, refresh_steps: int = 1,
           sample_dt: float = 0.01, tip_mass: float = 0.0,
-          solver_iterations: int | None = None) -> Cycle:
+          solver_iterations: int | None = None, model: mujoco.MjModel | None = None,
+          refresh: Refresh | None = None) -> Cycle:
     """Wind ``tendon`` (0-3) in by ``STROKE`` at ``SPEED`` and out again, on the bench.
 
     Args:
@@ -81,40 +84,81 @@ def cycle(mu: float | None = None, tendon: int = 0, refresh_steps: int = 1,
         tip_mass: kg of payload.
         solver_iterations: a cap on the Newton solver's iterations (None: the model's 100,
             which it never reaches: it stops at MuJoCo's tolerance).
+        model: a bench model to cycle instead of ``load_model(tip_mass, mount="bench")``.
+        refresh: ``refresh(model, data)`` applies the friction (default: the capstan bounds
+            as the hole tendons' friction loss, ``CapstanFriction.apply``).
     """
-    model = load_model(tip_mass, mount="bench")
+    model = load_model(tip_mass, mount="bench") if model is None else model
     if solver_iterations is not None:
         model.opt.iterations = solver_iterations
     if mu is not None:
         model.numeric(COEFFICIENT).data[0] = mu
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
-    robot, capstan = Robot(model), CapstanFriction(model)
-    friction = capstan.coefficient(model) > 0
     dt = model.opt.timestep
-    ramp = int(round(STROKE / SPEED / dt))
-    settle = int(round(1.0 / dt))
-    goal = np.full(4, PRETENSION_GOAL)
+    profile, settle, ramp = cycle_profile(dt)
+    steps, spool, tension, bend = drive(model, tendon, profile, refresh, refresh_steps,
+                                        every=int(round(sample_dt / dt)), start=settle)
+    return Cycle(spool, tension, steps < settle + ramp, bend)
+
+
+def cycle_profile(dt: float) -> tuple[np.ndarray, int, int]:
+    """(profile, settle, ramp) of the cycle at physics step ``dt`` s: 1 s at rest (``settle``
+    steps), then ``ramp`` steps up to the full stroke and ``ramp`` back (``drive``'s
+    profile)."""
+    ramp, settle = int(round(STROKE / SPEED / dt)), int(round(1.0 / dt))
     profile = np.concatenate([np.zeros(settle), np.arange(1, ramp + 1) / ramp,
                               np.arange(ramp - 1, -1, -1) / ramp])
-    every = int(round(sample_dt / dt))
-    spool, tension, loading, bend = [], [], [], []
+    return profile, settle, ramp
+
+
+#: ``refresh(model, data)``: apply the hole friction before a physics step
+Refresh = Callable[[mujoco.MjModel, mujoco.MjData], None]
+
+
+def drive(model: mujoco.MjModel, tendon: int, profile: np.ndarray, refresh: Refresh | None = None,
+          refresh_steps: int = 1, every: int = 10, start: int = 0,
+          clock: list[float] | None = None):
+    """Step the bench ``model`` from its ``hover`` keyframe, ``tendon``'s servo goal at
+    ``PRETENSION_GOAL + STROKE * profile[n]`` in physics step ``n`` and the others' at
+    ``PRETENSION_GOAL``, the friction applied by ``refresh`` every ``refresh_steps`` steps
+    (default: the capstan rows; none where the model's coefficient is 0). ``clock``, a
+    one-entry list, gains the CPU seconds of the ``mj_step`` calls.
+
+    Returns:
+        (steps, spool m, tension N, bend rad): ``tendon``'s spool take-up and load cell, and
+        the tip's bending angle (between the base and tip axes), after every ``every``-th
+        step from ``start`` on (``steps`` the step indices).
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    robot = Robot(model)
+    if refresh is None:
+        capstan = CapstanFriction(model)
+        if capstan.coefficient(model) > 0:
+            def refresh(m, d):
+                capstan.apply([m], d.site_xpos[None], d.ten_length[None], d.ten_velocity[None],
+                              np.array([0]))
+    goal = np.full(4, PRETENSION_GOAL)
+    steps, spool, tension, bend = [], [], [], []
     mujoco.mj_forward(model, data)
     for n, x in enumerate(profile):
-        if friction and n % refresh_steps == 0:
-            capstan.apply([model], data.site_xpos[None], data.ten_length[None],
-                              data.ten_velocity[None], np.array([0]))
+        if refresh is not None and n % refresh_steps == 0:
+            refresh(model, data)
         goal[tendon] = PRETENSION_GOAL + STROKE * x
         data.ctrl[robot.ids.servo_actuators] = goal
-        mujoco.mj_step(model, data)
-        if n >= settle and n % every == 0:
+        if clock is None:
+            mujoco.mj_step(model, data)
+        else:
+            t = time.process_time()
+            mujoco.mj_step(model, data)
+            clock[0] += time.process_time() - t
+        if n >= start and n % every == 0:
+            steps.append(n)
             spool.append(robot.spool_positions(data)[tendon])
             tension.append(robot.tensions(data)[tendon])
-            loading.append(n < settle + ramp)
             _, rb = robot.arm_base_pose(data)
             tip_axis = robot.tip_pose(data)[1][:, 2]
             bend.append(np.arccos(np.clip(rb[:, 2] @ tip_axis, -1.0, 1.0)))
-    return Cycle(np.array(spool), np.array(tension), np.array(loading), np.array(bend))
+    return np.array(steps), np.array(spool), np.array(tension), np.array(bend)
 
 
 def plot(cycles: dict[str, Cycle], path: Path) -> None:
@@ -147,8 +191,6 @@ def plot(cycles: dict[str, Cycle], path: Path) -> None:
 def step_cost(blocks: int = 16, steps: int = 100) -> dict[str, float]:
     """Median s per ``env.step`` of hover-bend with the friction on (the default) and off,
     timed in interleaved blocks of ``steps`` random actions, so load on the machine hits both."""
-    import time
-
     import gymnasium as gym
 
     import aecom_gym  # noqa: F401  (registers the IDs)
