@@ -247,7 +247,8 @@ def test_against_measures_a_tree_and_tabulates_medians():
     assert "| 1.00x (1.00-1.00) |" in table
     over = run["ids"]["AeCoM/aerial-grasp-v0"]["over_physics"]
     assert (f"| AeCoM/aerial-grasp-v0, env.step / naive physics (replays ending in the env's "
-            f"state bit for bit: 100% / 100%) | {over:.2f} | {over:.2f} | |") in table
+            f"state bit for bit: 100% / 100%) | {over:.3f} ({over:.2f}-{over:.2f}) | "
+            f"{over:.3f} ({over:.2f}-{over:.2f}) | |") in table
     # the ceiling row: this checkout's MuJoCo stepping alone over the other's vector env
     physics, ceiling = run["vector_physics"], run["vector_physics"] / run["vector"]
     assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "

@@ -268,7 +268,8 @@ def format_table(m: dict) -> str:
         exact = (min(_values(runs[k], "ids", env_id, "replay_exact")) for k in ("this", rev))
         lines.append(f"| {env_id}, env.step / naive physics (replays ending in the env's "
                      "state bit for bit: {:.0%} / {:.0%}) | ".format(*exact)
-                     + f"{ours[0]:.2f} | {theirs[0]:.2f} | |")
+                     + f"{ours[0]:.3f} ({ours[1]:.2f}-{ours[2]:.2f}) | "
+                     f"{theirs[0]:.3f} ({theirs[1]:.2f}-{theirs[2]:.2f}) | |")
     for i, kind in enumerate(("cold cache", "warm cache")):
         lines.append(f"| first make + reset + step in a new process, {kind} (s, wall) | "
                      f"{m['first_use']['this'][i]:.2f} | {m['first_use'][rev][i]:.2f} | |")
