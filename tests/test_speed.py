@@ -53,9 +53,12 @@ def test_env_rows_cover_every_id_and_mode_with_consistent_figures(quick):
         assert r["ratio"] == pytest.approx(r["step_us"] / r["physics_us"], rel=1e-12)
         assert r["overhead_us"] == pytest.approx(r["step_us"] - r["physics_us"], rel=1e-12)
         assert r["rtf"] == pytest.approx(dt / (1e-6 * r["step_us"]), rel=1e-12)
+        assert _positive(r["naive_us"])
+        assert r["over_naive"] == pytest.approx(r["step_us"] / r["naive_us"], rel=1e-12)
         cells = _table_row(tables, f"{r['env']} | {r['mode']}")
         assert cells[2:] == [f"{r['step_us']:.0f}", f"{r['physics_us']:.0f}", f"{r['ratio']:.2f}",
-                             f"{r['overhead_us']:.0f}", f"{r['rtf']:.0f}x"]
+                             f"{r['overhead_us']:.0f}", f"{r['naive_us']:.0f}",
+                             f"{r['over_naive']:.2f}", f"{r['rtf']:.0f}x"]
     assert _positive(m["make"]["make_ms"]) and _positive(m["make"]["reset_ms"])
 
 
@@ -159,16 +162,18 @@ def test_bench_actions_keep_every_mode_flying(env_id, mode):
                                            ("AeCoM/aerial-grasp-v0", "arm+setpoint"),
                                            ("AeCoM/varying-tip-load-v0", "ctbr")])
 def test_physics_replay_is_the_physics_the_env_ran(env_id, mode):
-    """The "its physics" column replays exactly what the env's steps handed MuJoCo (the
-    episode's drawn robot, each step's hole-friction bounds and coefficients, the controls, the
-    floor gate), so it ends where the env ended, bit for bit, in two episodes in a row; a
-    replay with the reset's zero friction bounds would time a model without its friction
-    rows."""
+    """The "its physics" and "naive physics" columns replay exactly what the env's steps
+    handed MuJoCo (the episode's drawn robot, each step's hole-friction bounds and
+    coefficients, the controls, the floor gate), so both end where the env ended, bit for bit,
+    in two episodes in a row; a replay with the reset's zero friction bounds would time a model
+    without its friction rows."""
     block, _ = _replayed_block(env_id, mode, 25)
     for _ in range(2):
-        env_s, physics_s = block()
-        assert env_s > 0 and physics_s > 0
+        env_s, physics_s, naive_s = block()
+        assert env_s > 0 and physics_s > 0 and naive_s > 0
+        # the env's physics skips work, never changes it: the naive replay ends there too
         assert np.array_equal(block.end["env"], block.end["replay"])
+        assert np.array_equal(block.end["env"], block.end["naive"])
 
 
 def test_cost_split_parts_add_up_to_the_step(quick):

@@ -263,9 +263,11 @@ def _env_tables(m: dict) -> list[str]:
              f"| mj_step in flight, noisy controls | {1e6 * m['raw_s']:.1f} us "
              f"({1 / m['raw_s']:,.0f} steps/s) |", ""]
     lines += ["| env ID | action mode | env.step (us) | its physics (us) | ratio | overhead (us) "
-              "| real-time factor |", "|---|---|---|---|---|---|---|"]
+              "| naive physics (us) | env.step / naive | real-time factor |",
+              "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['env']} | {r['mode']} | {r['step_us']:.0f} | {r['physics_us']:.0f} | "
-              f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['rtf']:.0f}x |" for r in m["env"]]
+              f"{r['ratio']:.2f} | {r['overhead_us']:.0f} | {r['naive_us']:.0f} | "
+              f"{r['over_naive']:.2f} | {r['rtf']:.0f}x |" for r in m["env"]]
     c = m["make"]
     lines += ["", "| construction and reset | value |", "|---|---|",
               f"| gym.make (model compiled once per process) | {c['make_ms']:.1f} ms |",

@@ -2,12 +2,13 @@
 (``aecom_gym.studies.speed``).
 
 For each (env ID, action mode) row, a block runs ``env.step`` in flight, and after each step
-replays that step's physics on a twin ``MjData``: the same model (the episode's drawn robot and
-the hole friction's bounds and coefficients, as that step set them), the step's controls, the
-floor gate's decision, by the env's own physics step. The twin ends where the env ended, bit
-for bit (``tests/test_speed.py``). Each step and its replay run back to back, so both see the
-same drift of a shared host and the same state of the caches after the env's Python. The
-difference of the two times is what the env adds to its physics.
+replays that step's physics twice on twin ``MjData``: the same model (the episode's drawn robot
+and the hole friction's bounds and coefficients, as that step set them) and the step's
+controls, once by the env's own physics step (with the floor gate's decision: "its physics")
+and once by a naive ``mj_step(nstep=substeps)`` ("naive physics", which computes the sensors in
+every substep and always detects collisions). Both twins end where the env ended, bit for bit
+(``tests/test_speed.py``). Each step and its replays run back to back, so all three see the same
+drift of a shared host. The difference of the times is what the env adds to its physics.
 """
 
 from __future__ import annotations
@@ -26,31 +27,32 @@ def env_vs_physics(rows: list[tuple[str, str]], steps: int, repeats: int) -> lis
     median over the rounds, so a slow spell of the machine spoils a round of every row rather
     than every round of one row."""
     blocks = [_replayed_block(env_id, mode, steps) for env_id, mode in rows]
-    times = [([], []) for _ in rows]
+    times = [([], [], []) for _ in rows]
     for _ in range(repeats):
-        for (block, _), (env_t, phys_t) in zip(blocks, times, strict=True):
-            env_s, physics_s = block()
-            env_t.append(env_s / steps)
-            phys_t.append(physics_s / steps)
+        for (block, _), row_times in zip(blocks, times, strict=True):
+            for t, seconds in zip(row_times, block(), strict=True):
+                t.append(seconds / steps)
     out = []
-    for (env_id, mode), (_, dt), (env_t, phys_t) in zip(rows, blocks, times, strict=True):
-        step_s, phys_s = statistics.median(env_t), statistics.median(phys_t)
+    for (env_id, mode), (_, dt), row_times in zip(rows, blocks, times, strict=True):
+        step_s, phys_s, naive_s = (statistics.median(t) for t in row_times)
         out.append({"env": env_id, "mode": mode, "step_us": 1e6 * step_s,
                     "physics_us": 1e6 * phys_s, "ratio": step_s / phys_s,
-                    "overhead_us": 1e6 * (step_s - phys_s), "rtf": dt / step_s})
+                    "overhead_us": 1e6 * (step_s - phys_s), "naive_us": 1e6 * naive_s,
+                    "over_naive": step_s / naive_s, "rtf": dt / step_s})
     return out
 
 
 def _replayed_block(env_id: str, mode: str, steps: int):
     """(block, control period): each call of ``block()`` starts a new episode and runs
-    ``steps`` calls of ``env.step``, each followed by its replay on a twin that started from
-    the episode's start state: the twin gets the controls the step applied (at the default
-    rates one flight-controller tick per step, so ``data.ctrl`` after the step) and steps
-    ``substeps`` by the env's own physics step (``SingleWorld.step``: sensors in the last
-    substep only, collision detection skipped where the env's floor gate skipped it) on the
-    env's model, which still holds that step's hole friction. It returns (seconds in
-    ``env.step``, seconds in the replays); ``block.end`` holds the last call's end ``qpos``
-    (``"env"``, ``"replay"``)."""
+    ``steps`` calls of ``env.step``, each followed by its replays on two twins that started
+    from the episode's start state: each twin gets the controls the step applied (at the
+    default rates one flight-controller tick per step, so ``data.ctrl`` after the step) and
+    steps ``substeps`` on the env's model, which still holds that step's hole friction: one by
+    the env's own physics step (``SingleWorld.step``: sensors in the last substep only,
+    collision detection skipped where the env's floor gate skipped it), one by a plain
+    ``mj_step``. It returns (seconds in ``env.step``, in the own-physics replays, in the naive
+    ones); ``block.end`` holds the last call's end ``qpos`` (``"env"``, ``"replay"``,
+    ``"naive"``)."""
     from aecom_gym.envs.physics import SingleWorld
 
     env = gym.make(env_id, action_mode=mode).unwrapped
@@ -59,15 +61,17 @@ def _replayed_block(env_id: str, mode: str, steps: int):
     env.reset(seed=0)
     actions = _flying_actions(env, steps)
     pilot = _hover_pilot(env)
-    twin = mujoco.MjData(env.model)
-    twin_physics = SingleWorld(env.model, twin)
+    model = env.model
+    twin, naive = mujoco.MjData(model), mujoco.MjData(model)
+    twin_physics = SingleWorld(model, twin)
     world_0, skip = np.zeros(1, int), np.zeros(1, dtype=bool)
     gate, height = env.plant.floor_gate, env.robot.ids.root_position.start + 2  # the UAV's z
 
     def block():
         env.reset()  # the episode's robot is drawn into the model, which the twin shares
-        mujoco.mj_copyData(twin, env.model, env.data)
-        env_s = physics_s = 0.0
+        mujoco.mj_copyData(twin, model, env.data)
+        mujoco.mj_copyData(naive, model, env.data)
+        env_s = physics_s = naive_s = 0.0
         for k, action in enumerate(actions):
             if pilot is not None:  # outside the timed call
                 action[:4] = pilot(env.data)
@@ -80,12 +84,16 @@ def _replayed_block(env_id: str, mode: str, steps: int):
             if terminated:  # a crashed robot's physics (floor contacts) is not flight
                 raise RuntimeError(f"{env_id} ({mode}): the episode ended at step {k} of the "
                                    "benchmark; it would not time flight")
-            twin.ctrl[:] = env.data.ctrl
+            twin.ctrl[:] = naive.ctrl[:] = env.data.ctrl
             t = time.perf_counter()
             twin_physics.step(world_0, env.substeps, skip)
             physics_s += time.perf_counter() - t
-        block.end = {"env": env.data.qpos.copy(), "replay": twin.qpos.copy()}
-        return env_s, physics_s
+            t = time.perf_counter()
+            mujoco.mj_step(model, naive, nstep=env.substeps)
+            naive_s += time.perf_counter() - t
+        block.end = {"env": env.data.qpos.copy(), "replay": twin.qpos.copy(),
+                     "naive": naive.qpos.copy()}
+        return env_s, physics_s, naive_s
 
     return block, env.dt
 
