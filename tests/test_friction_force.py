@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from aecom_gym.friction import CapstanFriction
-from aecom_gym.model import Robot
 from aecom_gym.studies import friction_force, hysteresis
 
 
@@ -19,28 +18,17 @@ def _bent(model, refresh):
     """MjData of the bench ``model`` after 0.6 s of tendon 1 winding in by 6 mm, its friction
     applied by ``refresh`` every 20 steps."""
     data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
-    mujoco.mj_forward(model, data)
-    servos = Robot(model).ids.servo_actuators
-    for n in range(600):
-        if n % 20 == 0:
-            refresh(model, data)
-        data.ctrl[servos] = hysteresis.PRETENSION_GOAL + np.array([0.01 * n / 1000, 0, 0, 0])
-        mujoco.mj_step(model, data)
+    profile = 0.01 * np.arange(600) / 1000 / hysteresis.STROKE
+    hysteresis.drive(model, 0, profile, refresh, 20, every=len(profile), data=data)
     return data
 
 
 def test_the_force_carries_the_rows_bounds_as_ranges_and_adds_no_solver_rows(forms):
     rows, _ = forms["rows (the model)"]
     force, refresh = forms["force, c = 2000 N s/m"]
-    capstan = CapstanFriction(rows)
-
-    def rows_refresh(m, d):
-        capstan.apply([m], d.site_xpos[None], d.ten_length[None], d.ten_velocity[None],
-                      np.array([0]))
-
-    with_rows, with_force = _bent(rows, rows_refresh), _bent(force, refresh)
-    holes = capstan.friction_tendons.reshape(-1)
+    with_rows = _bent(rows, hysteresis.rows_refresh(rows))
+    with_force = _bent(force, refresh)
+    holes = CapstanFriction(rows).friction_tendons.reshape(-1)
     assert (rows.tendon_frictionloss[holes] > 0).sum() >= 10  # the bent arm has rows
     assert not force.tendon_frictionloss.any()  # the force model's friction loss stays 0
     bound = force.actuator_forcerange[refresh.actuators, 1]

@@ -108,10 +108,8 @@ def formulations(dampings=DAMPINGS):
 def hold_gap(model: mujoco.MjModel, refresh=None, refresh_steps: int = 20) -> tuple[float, float]:
     """rad: the bend of the paid-out approach less the wound-in one at half stroke, at the
     start and at the end of the ``HOLD`` (the module docstring)."""
-    dt = model.opt.timestep
-    ramp, settle, held = (int(round(x / dt)) for x in
-                          (hysteresis.STROKE / hysteresis.SPEED, 1.0, HOLD))
-    up = np.arange(1, ramp + 1) / ramp
+    profile, settle, ramp = hysteresis.cycle_profile(model.opt.timestep)
+    held, up = int(round(HOLD / model.opt.timestep)), profile[settle:settle + ramp]
     approaches = (np.concatenate([np.zeros(settle), up[: ramp // 2], np.full(held, 0.5)]),
                   np.concatenate([np.zeros(settle), up, up[::-1][1: ramp // 2 + 1],
                                   np.full(held, 0.5)]))
@@ -159,47 +157,64 @@ def env_step_cost(dampings=DAMPINGS, steps: int = 100, repeats: int = 5) -> dict
         env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
         visited.append((start, u.data.ctrl.copy(), u.model.tendon_frictionloss.copy(),
                         u.model.wrap_prm.copy()))
-    substeps = u.substeps
+    env.close()
     rows = load_model()
-    forms = {"rows (the model)": (rows, None), **{f"force, c = {c:g} N s/m": (
-        force_model(c, mount="free"), c) for c in dampings}, "no friction": (rows, 0.0)}
+    holes = CapstanFriction(rows).friction_tendons.reshape(-1)
+
+    def with_rows(model, bounds):
+        model.tendon_frictionloss[:] = bounds
+
+    def without(model, bounds):
+        model.tendon_frictionloss[:] = 0.0
+
+    def as_force(acts):
+        def apply(model, bounds):
+            model.actuator_forcerange[acts, 0] = -bounds[holes]
+            model.actuator_forcerange[acts, 1] = bounds[holes]
+        return apply
+
+    forms = {"rows (the model)": (rows, with_rows)}
+    for c in dampings:
+        model = force_model(c, mount="free")
+        forms[f"force, c = {c:g} N s/m"] = (model, as_force(_force_actuators(model)))
+    forms["no friction"] = (rows, without)
+    # every model's start states, once: the force models have more actuators than the state's
+    # layout, so their states are the rows model's fields copied one by one
+    scratch = mujoco.MjData(rows)
+    starts: dict[int, list[mujoco.MjData]] = {}
+    for model, _ in forms.values():
+        if id(model) not in starts:
+            starts[id(model)] = [_start(rows, scratch, s, model, kind) for s, *_ in visited]
     times: dict[str, list[float]] = {k: [] for k in forms}
     for _ in range(repeats):
-        for label, (model, c) in forms.items():
+        for label, (model, apply) in forms.items():
             data, spent = mujoco.MjData(model), 0.0
-            tendons = CapstanFriction(model).friction_tendons.reshape(-1)
-            for start, ctrl, bounds, coefficients in visited:
-                _load(rows, start, model, data, kind)
+            for begin, (_, ctrl, bounds, coefficients) in zip(starts[id(model)], visited,
+                                                              strict=True):
+                mujoco.mj_copyData(data, model, begin)
                 data.ctrl[:len(ctrl)] = ctrl
                 model.wrap_prm[:] = coefficients
-                if c is None:
-                    model.tendon_frictionloss[:] = bounds
-                elif c == 0.0:
-                    model.tendon_frictionloss[:] = 0.0
-                else:
-                    acts = _force_actuators(model)
-                    model.actuator_forcerange[acts, 0] = -bounds[tendons]
-                    model.actuator_forcerange[acts, 1] = bounds[tendons]
+                apply(model, bounds)
                 t = time.process_time()
-                mujoco.mj_step(model, data, nstep=substeps)
+                mujoco.mj_step(model, data, nstep=u.substeps)
                 spent += time.process_time() - t
-            times[label].append(1e6 * spent / (substeps * len(visited)))
-    env.close()
+            times[label].append(1e6 * spent / (u.substeps * len(visited)))
     return {k: statistics.median(v) for k, v in times.items()}
 
 
-def _load(rows: mujoco.MjModel, state: np.ndarray, model: mujoco.MjModel, data: mujoco.MjData,
-          kind) -> None:
-    """``data`` of ``model`` at the rows model's ``state`` (its own layout, or the force
-    model's, which has more actuators: the state's fields are copied one by one)."""
+def _start(rows: mujoco.MjModel, scratch: mujoco.MjData, state: np.ndarray,
+           model: mujoco.MjModel, kind) -> mujoco.MjData:
+    """A new ``MjData`` of ``model`` at the rows model's ``state``: set directly where the
+    layouts agree, else its fields copied one by one through ``scratch`` (the rows model's)."""
+    data = mujoco.MjData(model)
     if model is rows:
         mujoco.mj_setState(model, data, state, kind)
-        return
-    scratch = mujoco.MjData(rows)
+        return data
     mujoco.mj_setState(rows, scratch, state, kind)
     data.time = scratch.time
     for name in ("qpos", "qvel", "act", "qacc_warmstart"):
         getattr(data, name)[:] = getattr(scratch, name)
+    return data
 
 
 def main(argv: list[str] | None = None) -> None:

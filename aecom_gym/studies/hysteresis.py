@@ -114,29 +114,39 @@ def cycle_profile(dt: float) -> tuple[np.ndarray, int, int]:
 Refresh = Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
+def rows_refresh(model: mujoco.MjModel) -> Refresh | None:
+    """The model's own hole friction as a ``Refresh``: the capstan bounds as the hole
+    tendons' friction loss (``CapstanFriction.apply``); None where its coefficient is 0."""
+    capstan = CapstanFriction(model)
+    if capstan.coefficient(model) == 0:
+        return None
+
+    def refresh(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        capstan.apply([m], d.site_xpos[None], d.ten_length[None], d.ten_velocity[None],
+                      np.array([0]))
+
+    return refresh
+
+
 def drive(model: mujoco.MjModel, tendon: int, profile: np.ndarray, refresh: Refresh | None = None,
           refresh_steps: int = 1, every: int = 10, start: int = 0,
-          clock: list[float] | None = None):
+          clock: list[float] | None = None, data: mujoco.MjData | None = None):
     """Step the bench ``model`` from its ``hover`` keyframe, ``tendon``'s servo goal at
     ``PRETENSION_GOAL + STROKE * profile[n]`` in physics step ``n`` and the others' at
     ``PRETENSION_GOAL``, the friction applied by ``refresh`` every ``refresh_steps`` steps
-    (default: the capstan rows; none where the model's coefficient is 0). ``clock``, a
-    one-entry list, gains the CPU seconds of the ``mj_step`` calls.
+    (default: ``rows_refresh``). ``clock``, a one-entry list, gains the CPU seconds of the
+    ``mj_step`` calls; ``data`` (reset to the keyframe here) is the one stepped, left as the
+    last step left it.
 
     Returns:
         (steps, spool m, tension N, bend rad): ``tendon``'s spool take-up and load cell, and
         the tip's bending angle (between the base and tip axes), after every ``every``-th
         step from ``start`` on (``steps`` the step indices).
     """
-    data = mujoco.MjData(model)
+    data = mujoco.MjData(model) if data is None else data
     mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
     robot = Robot(model)
-    if refresh is None:
-        capstan = CapstanFriction(model)
-        if capstan.coefficient(model) > 0:
-            def refresh(m, d):
-                capstan.apply([m], d.site_xpos[None], d.ten_length[None], d.ten_velocity[None],
-                              np.array([0]))
+    refresh = rows_refresh(model) if refresh is None else refresh
     goal = np.full(4, PRETENSION_GOAL)
     steps, spool, tension, bend = [], [], [], []
     mujoco.mj_forward(model, data)
