@@ -239,8 +239,7 @@ def _dense_terms(grasp, obj, contacts, lift_height, hold_time, dt, held_time, su
     scale2 = REACH_SCALE**2
     for n in range(grasp.shape[0]):
         g0, g1, g2 = grasp[n, 0] - obj[n, 0], grasp[n, 1] - obj[n, 1], grasp[n, 2] - obj[n, 2]
-        grasped = contacts[n, 0] > 0 and contacts[n, 1] > 0
-        height = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
+        grasped, height = _grasp_of(contacts, obj, n)
         lifted = grasped and height >= lift_height
         held_time[n] = held_time[n] + dt if lifted else 0.0
         if lifted and held_time[n] >= hold_time - 1e-9:
@@ -258,8 +257,15 @@ def _info_terms(contacts, obj, grasped, height):
     """``grasped`` (N,) whether both fingers touch the object (``contacts`` (N, 2)) and
     ``height`` (N,) m of the object's centre ``obj`` (N, 3) over its rest on the table."""
     for n in range(obj.shape[0]):
-        grasped[n] = contacts[n, 0] > 0 and contacts[n, 1] > 0
-        height[n] = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
+        grasped[n], height[n] = _grasp_of(contacts, obj, n)
+
+
+@kernel
+def _grasp_of(contacts, obj, n):
+    """World ``n``'s (grasped, height): whether both fingers touch the object (``contacts``
+    (N, 2)), and m of the object's centre ``obj`` (N, 3) over its rest on the table; the one
+    definition the reward and the info share."""
+    return contacts[n, 0] > 0 and contacts[n, 1] > 0, obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
 
 
 @kernel
