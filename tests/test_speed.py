@@ -220,6 +220,20 @@ def test_physics_in_env_times_the_envs_mj_step_against_its_replay(capsys):
     assert "the naive replay" in capsys.readouterr().out
 
 
+def test_timer_cost_replays_the_visited_states_timed_and_paused(capsys, monkeypatch):
+    from aecom_gym.envs.timers import PAUSE
+    from aecom_gym.studies import speed_split
+
+    on, off = speed_split.timer_cost("AeCoM/hover-bend-v0", steps=10, rounds=2)
+    assert _positive(on) and _positive(off)
+    assert 0.2 < off / on < 5.0
+    speed_split.main(["AeCoM/circle-trace-v0", "--timers", "--steps", "5"])
+    assert "paused, ratio" in capsys.readouterr().out
+    monkeypatch.setattr(PAUSE, "_slot", None)
+    with pytest.raises(RuntimeError, match="does not export mjcb_time"):
+        speed_split.timer_cost("AeCoM/hover-bend-v0", steps=2, rounds=1)
+
+
 def test_first_use_cold_compiles_and_warm_loads(quick):
     m, tables = quick
     cold, warm = m["first_use"]

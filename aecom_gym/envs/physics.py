@@ -29,7 +29,8 @@ and ``sensordata`` are bit-identical to ``nstep`` plain ``mj_step`` calls, for ~
 A scene of one kinematic tree (``model.ntree == 1``: every ID but aerial-grasp, whose cube is a
 second tree) steps without MuJoCo's island discovery: islands group the trees that constraints
 couple, so one tree is one island at most, and finding it is work without effect (1-2 % of a
-step), bit-identically.
+step), bit-identically. Every step runs with MuJoCo's profiling timers paused (``timers``):
+~6 % of a step, bit-identically.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
+
+from aecom_gym.envs.timers import PAUSE
 
 FIELDS = ("qpos", "qvel", "ctrl", "sensordata", "xpos", "xmat", "site_xpos", "site_xmat",
           "ten_length")
@@ -60,13 +63,14 @@ def step_sensing_last(opts: Sequence, step: Callable[[int], None], nstep: int,
     skips = [False] * len(flags) if skip_contacts is None else skip_contacts.tolist()
     last = [substep_flags(f, one_tree, skip) for f, skip in zip(flags, skips, strict=True)]
     try:
-        if nstep > 1:
+        with PAUSE:
+            if nstep > 1:
+                for o, f in zip(opts, last, strict=True):
+                    o.disableflags = f | _SENSOR_OFF
+                step(nstep - 1)
             for o, f in zip(opts, last, strict=True):
-                o.disableflags = f | _SENSOR_OFF
-            step(nstep - 1)
-        for o, f in zip(opts, last, strict=True):
-            o.disableflags = f
-        step(1)
+                o.disableflags = f
+            step(1)
     finally:
         for o, f in zip(opts, flags, strict=True):
             o.disableflags = f
@@ -107,11 +111,12 @@ class SingleWorld:
         last = substep_flags(flags, self._one_tree,
                              skip_contacts is not None and skip_contacts[0])
         try:
-            if nstep > 1:
-                opt.disableflags = last | _SENSOR_OFF
-                self._mj_step(nstep - 1)
-            opt.disableflags = last
-            self._mj_step(1)
+            with PAUSE:
+                if nstep > 1:
+                    opt.disableflags = last | _SENSOR_OFF
+                    self._mj_step(nstep - 1)
+                opt.disableflags = last
+                self._mj_step(1)
         finally:
             opt.disableflags = flags
 

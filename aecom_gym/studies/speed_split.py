@@ -28,7 +28,8 @@ the outermost); the totals are per step.
 every method on the step's path (``STEP_METHODS``), each charged its time less that of the
 wrapped methods it calls, biggest first; "outside" is ``env.step``'s remainder. With
 ``--physics`` it prints the env's own ``mj_step`` calls against the naive replay of their
-states (``physics_in_env``).
+states (``physics_in_env``); with ``--timers``, what MuJoCo's profiling timers cost a plain
+``mj_step`` on the states the env visits (``timer_cost``; the env's steps pause them).
 """
 
 from __future__ import annotations
@@ -200,6 +201,43 @@ def _replayed(model: mujoco.MjModel, scratch: mujoco.MjData, state: np.ndarray,
     return time.perf_counter() - t
 
 
+def timer_cost(env_id: str, steps: int, rounds: int = 5,
+               action_mode: str = "arm") -> tuple[float, float]:
+    """(us per ``mj_step`` with MuJoCo's profiling timers on, us with them paused as the env's
+    physics step pauses them): one control step of ``mj_step(nstep=substeps)`` replayed from
+    each of ``steps`` states the env visits under random actions, in ``rounds`` interleaved
+    rounds (CPU time, medians); the model keeps the last step's friction tendons."""
+    from aecom_gym.envs.timers import PAUSE
+
+    if not PAUSE.active:
+        raise RuntimeError("this MuJoCo library does not export mjcb_time: nothing to pause")
+    env = gym.make(env_id, action_mode=action_mode)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    states = visited_states(env, lambda: _random_action(env, rng), steps)
+    m, scratch, n = u.model, mujoco.MjData(u.model), u.frame_skip
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def block(paused: bool) -> float:
+        spent = 0.0
+        for s, bounds in states:
+            mujoco.mj_setState(m, scratch, s, kind)
+            m.tendon_frictionloss[:] = bounds
+            t = time.process_time()
+            if paused:
+                with PAUSE:
+                    mujoco.mj_step(m, scratch, nstep=n)
+            else:
+                mujoco.mj_step(m, scratch, nstep=n)
+            spent += time.process_time() - t
+        return 1e6 * spent / (len(states) * n)
+
+    times = [(block(False), block(True)) for _ in range(rounds)]
+    env.close()
+    return tuple(float(np.median([t[i] for t in times])) for i in (0, 1))
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description="us per env.step in each method of its path")
     p.add_argument("env_id", nargs="?", default="AeCoM/hover-bend-v0")
@@ -207,9 +245,16 @@ def main(argv=None) -> None:
     p.add_argument("--action-mode", default="arm")
     p.add_argument("--physics", action="store_true",
                    help="the env's own mj_step calls against the naive replay of their states")
+    p.add_argument("--timers", action="store_true",
+                   help="what MuJoCo's profiling timers cost a plain mj_step, on and paused")
     args = p.parse_args(argv)
     if args.steps < 1:
         p.error("--steps must be a positive integer")
+    if args.timers:
+        on, off = timer_cost(args.env_id, min(args.steps, 200))
+        print(f"{args.env_id} ({args.action_mode}): mj_step {on:.2f} us with MuJoCo's timers, "
+              f"{off:.2f} us paused, ratio {off / on:.3f}")
+        return
     if args.physics:
         ours, naive = physics_in_env(args.env_id, args.steps, args.action_mode)
         print(f"{args.env_id} ({args.action_mode}), {args.steps} steps: the env's mj_step "
