@@ -247,7 +247,7 @@ def test_against_measures_a_tree_and_tabulates_medians():
     from aecom_gym.studies import speed_against
 
     run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT,
-                                      ["10", speed_against.VECTOR_ID]))
+                                      speed_against.measure_args(10)))
     assert set(run["ids"]) == set(aecom_gym.ENV_IDS) and _positive(run["vector"])
     # this tree's MuJoCo stepping is part of its world-step: its rate is the faster
     assert _positive(run["vector_physics"]) and run["vector_physics"] > run["vector"]
@@ -255,7 +255,8 @@ def test_against_measures_a_tree_and_tabulates_medians():
         # A ratio of two 10-step timings on a shared machine can land either side of
         # 1.0, so the test checks that it is measured, not what it is.
         assert _positive(row["steps_per_s"]) and _positive(row["over_physics"])
-        # the naive replay is the physics each step ran: it ends where the env ended
+        assert _positive(row["over_untimed"])
+        # both naive replays are the physics each step ran: they end where the env ended
         assert row["replay_exact"] == 1.0
     fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
                                                                    "abc": (0.5, 0.5)},
@@ -268,6 +269,10 @@ def test_against_measures_a_tree_and_tabulates_medians():
     assert (f"| AeCoM/aerial-grasp-v0, env.step / naive physics (replays ending in the env's "
             f"state bit for bit: 100% / 100%) | {over:.3f} ({over:.2f}-{over:.2f}) | "
             f"{over:.3f} ({over:.2f}-{over:.2f}) | |") in table
+    untimed = run["ids"]["AeCoM/hover-bend-v0"]["over_untimed"]
+    assert (f"| AeCoM/hover-bend-v0, env.step / untimed naive physics (MuJoCo's profiling timers "
+            f"paused, as the env's step pauses them) | {untimed:.3f} ({untimed:.2f}-"
+            f"{untimed:.2f}) |") in table
     # the ceiling row: this checkout's MuJoCo stepping alone over the other's vector env
     physics, ceiling = run["vector_physics"], run["vector_physics"] / run["vector"]
     assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "

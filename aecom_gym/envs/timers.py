@@ -10,7 +10,9 @@ Within the env's steps ``data.timer`` counts the stages (``number``) and adds no
 (``duration``).
 
 Pauses that overlap (two envs stepping in two Python threads, whose ``mj_step`` releases the
-GIL) share one count: the callback is unset at the first and put back when the last ends.
+GIL) share one count: the callback is unset at the first and put back when the last ends. The
+callback is the library's one global, so MuJoCo code in another thread that steps while an env
+steps runs untimed too.
 
 Where the MuJoCo library does not export the callback (a build other than the wheel's), the
 timers stay on and the physics is the same: ``PAUSE.active`` says which.

@@ -22,7 +22,10 @@ are wall time, as a user waits for them, measured one process at a time.
   started in, with the inputs it applied and the model as it left it (the episode's drawn
   robot, the hole friction's bounds and coefficients). What the env adds to MuJoCo. In this
   checkout the replay ends in the env's state bit for bit (``replay_exact``, the share of
-  steps that did; the env's physics skips work, never changes it).
+  steps that did; the env's physics skips work, never changes it). The naive replay is a plain
+  ``mj_step``, MuJoCo's profiling timers included, as a user's loop runs it; the **untimed**
+  rows replay each step a second time with the timers paused, as this checkout's physics step
+  pauses them (``aecom_gym.envs.timers``, loaded into either tree by path).
 - **the vector env's ceiling**: the CPU time of this checkout's MuJoCo stepping inside that
   vector env (its physics backend's ``step``, timed in the same run), as world-steps/s, over
   the other commit's whole vector-env world-step, round by round: the speed the vector env
@@ -51,9 +54,14 @@ VECTOR_ID = "AeCoM/hover-bend-v0"
 _MEASURE = r"""
 import json, sys, time
 import gymnasium as gym, mujoco, numpy as np
+import importlib.util
 import aecom_gym
 
 steps = int(sys.argv[1])
+# this checkout's pause of MuJoCo's profiling timers, loaded by path: the other tree may lack it
+spec = importlib.util.spec_from_file_location("timers", sys.argv[3])
+timers = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(timers)
 
 def act(env, rng):
     return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
@@ -83,26 +91,34 @@ def single(env_id):
     start = np.empty(mujoco.mj_stateSize(m, whole))
     applied = np.empty(mujoco.mj_stateSize(m, inputs))
     twin = mujoco.MjData(m)
-    env_s = physics = 0.0
+    env_s = physics = untimed = 0.0
     exact = 0
     for _ in range(steps):
         mujoco.mj_getState(m, d, start, whole)
         t = time.process_time()
         _, _, term, trunc, _ = env.step(act(env, rng))
         env_s += time.process_time() - t
-        mujoco.mj_setState(m, twin, start, whole)
         mujoco.mj_getState(m, d, applied, inputs)
-        mujoco.mj_setState(m, twin, applied, inputs)
-        t = time.process_time()
-        mujoco.mj_step(m, twin, nstep=substeps)
-        physics += time.process_time() - t
-        exact += bool(np.array_equal(twin.qpos, d.qpos) and np.array_equal(twin.qvel, d.qvel))
+        ends = 0
+        for paused in (False, True):  # as a plain loop runs it, then with the timers paused
+            mujoco.mj_setState(m, twin, start, whole)
+            mujoco.mj_setState(m, twin, applied, inputs)
+            t = time.process_time()
+            if paused:
+                with timers.PAUSE:
+                    mujoco.mj_step(m, twin, nstep=substeps)
+                untimed += time.process_time() - t
+            else:
+                mujoco.mj_step(m, twin, nstep=substeps)
+                physics += time.process_time() - t
+            ends += np.array_equal(twin.qpos, d.qpos) and np.array_equal(twin.qvel, d.qvel)
+        exact += ends == 2
         if term or trunc:
             env.reset()
     env.close()
     # replay_exact: the share of steps whose replay ended in the env's state bit for bit
     return {"steps_per_s": 1.0 / step_s, "over_physics": env_s / physics,
-            "replay_exact": exact / steps}
+            "over_untimed": env_s / untimed, "replay_exact": exact / steps}
 
 # a list whose one entry adds up the CPU time of this tree's MuJoCo stepping in a vector env
 # (its plant's physics backend, under the hole friction's refresh, wrapped); None in a tree
@@ -149,6 +165,12 @@ env = gym.make("AeCoM/hover-bend-v0")
 env.reset(seed=0)
 env.step(np.zeros(env.action_space.shape, np.float32))
 """
+
+
+def measure_args(steps: int) -> list[str]:
+    """``_MEASURE``'s command line: steps per ID, the vector env's ID, this checkout's
+    ``timers.py`` (the untimed naive replay's pause, for either tree)."""
+    return [str(steps), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py")]
 
 
 def _env(tree: Path, **extra: str) -> dict:
@@ -207,7 +229,7 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
             trees = {"this": ROOT, rev: other}
             runs: dict[str, list[dict]] = {k: [] for k in trees}
             for r in range(rounds):  # both at once: the same drift of the host for both
-                procs = {name: _start(_MEASURE, tree, [str(steps), VECTOR_ID])
+                procs = {name: _start(_MEASURE, tree, measure_args(steps))
                          for name, tree in trees.items()}
                 for name, proc in procs.items():
                     runs[name].append(json.loads(_finish(proc, trees[name])))
@@ -269,6 +291,12 @@ def format_table(m: dict) -> str:
         lines.append(f"| {env_id}, env.step / naive physics (replays ending in the env's "
                      "state bit for bit: {:.0%} / {:.0%}) | ".format(*exact)
                      + f"{ours[0]:.3f} ({ours[1]:.2f}-{ours[2]:.2f}) | "
+                     f"{theirs[0]:.3f} ({theirs[1]:.2f}-{theirs[2]:.2f}) | |")
+    for env_id in runs["this"][0]["ids"]:
+        ours, theirs = (_median(runs[k], "ids", env_id, "over_untimed") for k in ("this", rev))
+        lines.append(f"| {env_id}, env.step / untimed naive physics (MuJoCo's profiling "
+                     f"timers paused, as the env's step pauses them) | {ours[0]:.3f} "
+                     f"({ours[1]:.2f}-{ours[2]:.2f}) | "
                      f"{theirs[0]:.3f} ({theirs[1]:.2f}-{theirs[2]:.2f}) | |")
     for i, kind in enumerate(("cold cache", "warm cache")):
         lines.append(f"| first make + reset + step in a new process, {kind} (s, wall) | "
