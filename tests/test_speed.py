@@ -8,6 +8,7 @@ finite positive measurement and that every ratio, rate and share is the one its 
 import math
 import re
 import shutil
+import statistics
 from pathlib import Path
 
 import gymnasium as gym
@@ -242,13 +243,20 @@ def test_first_use_cold_compiles_and_warm_loads(quick):
 
 
 def test_against_measures_a_tree_and_tabulates_medians():
-    import json
 
     from aecom_gym.studies import speed_against
 
-    run = json.loads(speed_against._run(speed_against._MEASURE, speed_against.ROOT,
-                                      speed_against.measure_args(10)))
+    # this tree against itself, taking turns in blocks of 10 steps
+    outs = speed_against.pair({"this": speed_against.ROOT, "twin": speed_against.ROOT}, "this",
+                              20, None, block=10)
+    run = outs["this"]
+    turns = sorted([(t, "this") for t in run["turn_starts"]]
+                   + [(t, "twin") for t in outs["twin"]["turn_starts"]])
+    assert len(turns) == 2 * len(run["turn_starts"]) > 20
+    assert [who for _, who in turns] == ["this", "twin"] * len(run["turn_starts"])
     assert set(run["ids"]) == set(aecom_gym.ENV_IDS) and _positive(run["vector"])
+    assert len(run["ids"]["AeCoM/hover-bend-v0"]["blocks"]) == 2  # 20 steps in blocks of 10
+    assert len(run["vector_blocks"]) == len(run["vector_physics_blocks"]) >= 4
     # this tree's MuJoCo stepping is part of its world-step: its rate is the faster
     assert _positive(run["vector_physics"]) and run["vector_physics"] > run["vector"]
     for row in run["ids"].values():
@@ -274,7 +282,9 @@ def test_against_measures_a_tree_and_tabulates_medians():
             f"paused, as the env's step pauses them) | {untimed:.3f} ({untimed:.2f}-"
             f"{untimed:.2f}) |") in table
     # the ceiling row: this checkout's MuJoCo stepping alone over the other's vector env
-    physics, ceiling = run["vector_physics"], run["vector_physics"] / run["vector"]
+    physics = run["vector_physics"]
+    ceiling = statistics.median(p / v for p, v in zip(run["vector_physics_blocks"],
+                                                      run["vector_blocks"], strict=True))
     assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "
             f"{physics:,.0f} | {run['vector']:,.0f} | {ceiling:.2f}x "
             f"({ceiling:.2f}-{ceiling:.2f}) |") in table

@@ -5,16 +5,22 @@
     python -m aecom_gym.bench --against 26aa9ca --rounds 7 --steps 300
 
 The other commit is checked out into a temporary git worktree (so this must run from a git
-checkout) and imported from there, with the same Python and packages as this checkout. Each
-round measures both commits at once, each in a fresh single-threaded process on its own core
-(``OMP_NUM_THREADS=1``, ``mujoco.batch`` with 1 thread): on a shared host whose speed drifts
-by tens of percent within seconds, two processes that run together see the same drift, and
-two that take turns do not. Each ratio is the median over the rounds of that round's ratio;
-the absolute figures are medians too (with their range). Figures are CPU time
-(``time.process_time``) under random actions after a 20-step warm-up; the first-use figures
-are wall time, as a user waits for them, measured one process at a time.
+checkout) and imported from there, with the same Python and packages as this checkout. A round
+runs both commits in fresh single-threaded processes (``OMP_NUM_THREADS=1``, ``mujoco.batch``
+with 1 thread) pinned to one core, taking turns: each runs one block of work (a setup, or
+``BLOCK`` timed steps), then hands the core to the other through a pipe. On a shared host a
+core's speed jumps by tens of percent and stays for hundreds of ms (a sibling hyperthread's
+load), independently on each core: a block and the other's block of the next turn (~15 ms
+later) see nearly the same core, where two processes on two cores at once, or taking turns
+for whole runs, do not. A round's ratio is the median over its blocks of each block's ratio to
+the other's block of the next turn; the table gives the median over rounds of that (with its
+range), and the absolute figures as medians too. Two rounds run at a time, one per core, with
+the other commit first on the second. Figures are CPU time (``time.process_time``) under random
+actions after a 20-step warm-up; the first-use figures are wall time, as a user waits for
+them, measured one process at a time.
 
-- **steps/s**: ``env.step`` calls per CPU second, episodes reset as they end (in the time).
+- **steps/s**: ``env.step`` calls per CPU second, episodes reset as they end (in the time); a
+  median over blocks.
 - **vector env, per world-step**: ``gym.make_vec(id, 8, vectorization_mode="vector_entry_point")``
   world-steps per CPU second.
 - **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` replaying the
@@ -28,7 +34,7 @@ are wall time, as a user waits for them, measured one process at a time.
   pauses them (``aecom_gym.envs.timers``, loaded into either tree by path).
 - **the vector env's ceiling**: the CPU time of this checkout's MuJoCo stepping inside that
   vector env (its physics backend's ``step``, timed in the same run), as world-steps/s, over
-  the other commit's whole vector-env world-step, round by round: the speed the vector env
+  the other commit's whole vector-env world-step, block by block: the speed the vector env
   would reach with no Python at all. Below 1.0, no change outside MuJoCo's stepping can bring
   the vector env to the other's speed.
 - **first use**: a new process's ``import aecom_gym``, ``gym.make``, ``reset`` and one
@@ -44,6 +50,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -52,35 +59,56 @@ VECTOR_ID = "AeCoM/hover-bend-v0"
 
 #: run in a fresh process with the measured tree first on sys.path; prints one JSON line
 _MEASURE = r"""
-import json, sys, time
+import importlib.util, json, os, sys, time
 import gymnasium as gym, mujoco, numpy as np
-import importlib.util
 import aecom_gym
 
-steps = int(sys.argv[1])
+steps, block, vector_id = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 # this checkout's pause of MuJoCo's profiling timers, loaded by path: the other tree may lack it
-spec = importlib.util.spec_from_file_location("timers", sys.argv[3])
+spec = importlib.util.spec_from_file_location("timers", sys.argv[4])
 timers = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(timers)
+turn_in, turn_out = int(sys.argv[5]), int(sys.argv[6])
+env_ids = sys.argv[7].split(",")  # this checkout's, so both processes run the same turns
+if sys.argv[8] != "-" and hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {int(sys.argv[8])})  # the core both processes take turns on
+
+# The two commits take turns on one core, one section of work each: a timed block of one and
+# the other's next block see the same contention of the core, which on a shared host changes
+# over hundreds of ms. The other's exit (EOF) ends the turns.
+starts = []  # monotonic s at each turn's start (CLOCK_MONOTONIC: one clock for both)
+class Turn:
+    def __enter__(self):
+        os.read(turn_in, 1)
+        starts.append(time.monotonic())
+    def __exit__(self, *exc):
+        try:
+            os.write(turn_out, b".")
+        except BrokenPipeError:
+            pass
+turn = Turn()
 
 def act(env, rng):
     return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
 
 def single(env_id):
-    env = gym.make(env_id)
-    u = env.unwrapped
-    rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    for _ in range(20):
-        env.step(act(env, rng))
-    t, n = time.process_time(), 0
-    while n < steps:
-        _, _, term, trunc, _ = env.step(act(env, rng))
-        n += 1
-        if term or trunc:
-            env.reset()
-    step_s = (time.process_time() - t) / n
-    # the naive physics, step by step: each env.step of a second block is followed at once by
+    with turn:
+        env = gym.make(env_id)
+        u = env.unwrapped
+        rng = np.random.default_rng(0)
+        env.reset(seed=0)
+        for _ in range(20):
+            env.step(act(env, rng))
+    rates = []
+    for _ in range(steps // block):
+        with turn:
+            t = time.process_time()
+            for _ in range(block):
+                _, _, term, trunc, _ = env.step(act(env, rng))
+                if term or trunc:
+                    env.reset()
+            rates.append(block / (time.process_time() - t))
+    # the naive physics, step by step: each env.step of a second run is followed at once by
     # mj_step(nstep=substeps) from the state it started in, with the inputs it applied (ctrl,
     # applied forces) and the model as it left it (the episode's robot, the hole friction's
     # bounds and coefficients that step set): the physics that step ran, without the env's
@@ -93,32 +121,37 @@ def single(env_id):
     twin = mujoco.MjData(m)
     env_s = physics = untimed = 0.0
     exact = 0
-    for _ in range(steps):
-        mujoco.mj_getState(m, d, start, whole)
-        t = time.process_time()
-        _, _, term, trunc, _ = env.step(act(env, rng))
-        env_s += time.process_time() - t
-        mujoco.mj_getState(m, d, applied, inputs)
-        ends = 0
-        for paused in (False, True):  # as a plain loop runs it, then with the timers paused
-            mujoco.mj_setState(m, twin, start, whole)
-            mujoco.mj_setState(m, twin, applied, inputs)
-            t = time.process_time()
-            if paused:
-                with timers.PAUSE:
-                    mujoco.mj_step(m, twin, nstep=substeps)
-                untimed += time.process_time() - t
-            else:
-                mujoco.mj_step(m, twin, nstep=substeps)
-                physics += time.process_time() - t
-            ends += np.array_equal(twin.qpos, d.qpos) and np.array_equal(twin.qvel, d.qvel)
-        exact += ends == 2
-        if term or trunc:
-            env.reset()
+    for _ in range(steps // block):
+        with turn:
+            for _ in range(block):
+                mujoco.mj_getState(m, d, start, whole)
+                t = time.process_time()
+                _, _, term, trunc, _ = env.step(act(env, rng))
+                env_s += time.process_time() - t
+                mujoco.mj_getState(m, d, applied, inputs)
+                ends = 0
+                for paused in (False, True):  # as a plain loop runs it, then untimed
+                    mujoco.mj_setState(m, twin, start, whole)
+                    mujoco.mj_setState(m, twin, applied, inputs)
+                    t = time.process_time()
+                    if paused:
+                        with timers.PAUSE:
+                            mujoco.mj_step(m, twin, nstep=substeps)
+                        untimed += time.process_time() - t
+                    else:
+                        mujoco.mj_step(m, twin, nstep=substeps)
+                        physics += time.process_time() - t
+                    ends += (np.array_equal(twin.qpos, d.qpos)
+                             and np.array_equal(twin.qvel, d.qvel))
+                exact += ends == 2
+                if term or trunc:
+                    env.reset()
     env.close()
-    # replay_exact: the share of steps whose replay ended in the env's state bit for bit
-    return {"steps_per_s": 1.0 / step_s, "over_physics": env_s / physics,
-            "over_untimed": env_s / untimed, "replay_exact": exact / steps}
+    # replay_exact: the share of steps whose replays ended in the env's state bit for bit
+    n = steps // block * block
+    return {"blocks": rates, "steps_per_s": float(np.median(rates)),
+            "over_physics": env_s / physics, "over_untimed": env_s / untimed,
+            "replay_exact": exact / n}
 
 # a list whose one entry adds up the CPU time of this tree's MuJoCo stepping in a vector env
 # (its plant's physics backend, under the hole friction's refresh, wrapped); None in a tree
@@ -136,26 +169,35 @@ def physics_clock(envs):
     backend.step = timed
     return spent
 
-def vector(env_id, n_envs=8, vsteps=None):
-    vsteps = vsteps or max(steps // 3, 30)
-    envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point")
-    rng = np.random.default_rng(0)
-    envs.reset(seed=0)
-    shape = envs.action_space.shape
-    for _ in range(10):
-        envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
-    clock = physics_clock(envs)
-    t = time.process_time()
-    for _ in range(vsteps):
-        envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
-    dt = time.process_time() - t
+def vector(env_id, n_envs=8):
+    vblock = max(block // n_envs, 1)
+    with turn:
+        envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point")
+        rng = np.random.default_rng(0)
+        envs.reset(seed=0)
+        shape = envs.action_space.shape
+        for _ in range(10):
+            envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
+        clock = physics_clock(envs)
+    rates, physics = [], []
+    for _ in range(max(steps // 3 // vblock, 4)):
+        with turn:
+            spent = 0.0 if clock is None else clock[0]
+            t = time.process_time()
+            for _ in range(vblock):
+                envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
+            rates.append(n_envs * vblock / (time.process_time() - t))
+            if clock is not None:
+                physics.append(n_envs * vblock / (clock[0] - spent))
     envs.close()
-    return n_envs * vsteps / dt, None if clock is None else n_envs * vsteps / clock[0]
+    return rates, physics or None
 
-world_steps, physics_steps = vector(sys.argv[2])
-out = {"ids": {i: single(i) for i in aecom_gym.ENV_IDS},
-       "vector": world_steps, "vector_physics": physics_steps}
-print(json.dumps(out))
+ids = {i: single(i) for i in env_ids}
+rates, physics = vector(vector_id)
+print(json.dumps({"ids": ids, "vector_blocks": rates, "vector": float(np.median(rates)),
+                  "vector_physics_blocks": physics,
+                  "vector_physics": None if physics is None else float(np.median(physics)),
+                  "turn_starts": starts}))
 """
 
 _FIRST_USE = r"""
@@ -167,10 +209,39 @@ env.step(np.zeros(env.action_space.shape, np.float32))
 """
 
 
-def measure_args(steps: int) -> list[str]:
-    """``_MEASURE``'s command line: steps per ID, the vector env's ID, this checkout's
-    ``timers.py`` (the untimed naive replay's pause, for either tree)."""
-    return [str(steps), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py")]
+#: env steps per timed block, one turn on the core (~15 ms at 2,000 steps/s)
+BLOCK = 30
+
+
+def measure_args(steps: int, turn_in: int, turn_out: int, cpu: int | None = None,
+                 block: int = BLOCK) -> list[str]:
+    """``_MEASURE``'s command line: steps per ID, steps per block, the vector env's ID, this
+    checkout's ``timers.py`` (the untimed naive replay's pause, for either tree), the file
+    descriptors it takes and hands over its turn on, this checkout's env IDs, the core it runs
+    on ("-": any)."""
+    import aecom_gym
+
+    return [str(steps), str(block), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py"),
+            str(turn_in), str(turn_out), ",".join(aecom_gym.ENV_IDS),
+            "-" if cpu is None else str(cpu)]
+
+
+def pair(trees: dict[str, Path], first: str, steps: int, cpu: int | None,
+         block: int = BLOCK) -> dict[str, dict]:
+    """Both trees' ``_MEASURE`` taking turns on one core (``cpu``; None: unpinned), ``first``
+    starting: each process's output by name."""
+    (a, tree_a), (b, tree_b) = sorted(trees.items(), key=lambda kv: kv[0] != first)
+    a_in, b_out = os.pipe()  # b hands the turn to a
+    b_in, a_out = os.pipe()  # a hands the turn to b
+    os.write(b_out, b".")  # a starts
+    procs = {a: _start(_MEASURE, tree_a, measure_args(steps, a_in, a_out, cpu, block),
+                       (a_in, a_out)),
+             b: _start(_MEASURE, tree_b, measure_args(steps, b_in, b_out, cpu, block),
+                       (b_in, b_out))}
+    for fd in (a_in, b_out, b_in, a_out):  # the children's own: EOF when one of them exits
+        os.close(fd)
+    outs = {name: _finish(proc, trees[name]) for name, proc in procs.items()}
+    return {name: json.loads(out) for name, out in outs.items()}
 
 
 def _env(tree: Path, **extra: str) -> dict:
@@ -180,10 +251,11 @@ def _env(tree: Path, **extra: str) -> dict:
     return env
 
 
-def _start(code: str, tree: Path, args: list[str], **extra: str) -> subprocess.Popen:
+def _start(code: str, tree: Path, args: list[str], fds: tuple[int, ...] = (),
+           **extra: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code, *args], env=_env(tree, **extra),
                             cwd=tempfile.gettempdir(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, pass_fds=fds)
 
 
 def _finish(proc: subprocess.Popen, tree: Path) -> str:
@@ -193,8 +265,9 @@ def _finish(proc: subprocess.Popen, tree: Path) -> str:
     return out
 
 
-def _run(code: str, tree: Path, args: list[str], **extra: str) -> str:
-    return _finish(_start(code, tree, args, **extra), tree)
+def _run(code: str, tree: Path, args: list[str], fds: tuple[int, ...] = (),
+         **extra: str) -> str:
+    return _finish(_start(code, tree, args, fds, **extra), tree)
 
 
 def first_use(tree: Path) -> tuple[float, float]:
@@ -222,18 +295,24 @@ def checkout(rev: str, into: Path) -> Path:
 
 
 def compare(rev: str, rounds: int, steps: int) -> dict:
-    """Median figures of this checkout and of ``rev`` over ``rounds`` alternating rounds."""
+    """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
+    core, the other commit starting on the second), each a ``pair`` on its core."""
+    cores = (os.cpu_count() or 1) >= 2
     with tempfile.TemporaryDirectory() as tmp:
         other = checkout(rev, Path(tmp) / "tree")
         try:
             trees = {"this": ROOT, rev: other}
             runs: dict[str, list[dict]] = {k: [] for k in trees}
-            for r in range(rounds):  # both at once: the same drift of the host for both
-                procs = {name: _start(_MEASURE, tree, measure_args(steps))
-                         for name, tree in trees.items()}
-                for name, proc in procs.items():
-                    runs[name].append(json.loads(_finish(proc, trees[name])))
-                print(f"round {r + 1}/{rounds} measured", file=sys.stderr)
+            for r in range(0, rounds, 2):
+                n = min(2, rounds - r)
+                with ThreadPoolExecutor(n) as pool:
+                    done = list(pool.map(
+                        lambda k: pair(trees, ("this", rev)[k], steps, k if cores else None),
+                        range(n)))
+                for outs in done:
+                    for name in trees:
+                        runs[name].append(outs[name])
+                print(f"round {r + n}/{rounds} measured", file=sys.stderr)
             starts = {name: first_use(tree) for name, tree in trees.items()}
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
@@ -255,35 +334,41 @@ def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
     return statistics.median(values), min(values), max(values)
 
 
-def _ratio(ours: list[dict], theirs: list[dict], *keys: str) -> str:
-    """The median over rounds of each round's ratio, ours / theirs, with their range."""
-    r = [a / b for a, b in zip(_values(ours, *keys), _values(theirs, *keys), strict=True)]
+def _ratio(ours: list[dict], theirs: list[dict], key: str, their_key: str | None = None,
+           env_id: str | None = None) -> str:
+    """The median over rounds of each round's ratio, ours / theirs, with their range: a
+    round's ratio is the median over its blocks of each block's over the other's block of the
+    same turn (``key`` of ours, ``their_key`` of theirs: lists of rates per block)."""
+    def blocks(rows, k):
+        return [row["ids"][env_id][k] if env_id else row[k] for row in rows]
+    r = [statistics.median(a / b for a, b in zip(x, y, strict=True))
+         for x, y in zip(blocks(ours, key), blocks(theirs, their_key or key), strict=True)]
     return f"{statistics.median(r):.2f}x ({min(r):.2f}-{max(r):.2f})"
 
 
 def format_table(m: dict) -> str:
     rev, runs = m["rev"], m["runs"]
-    lines = [f"Side by side with `{rev}`: {m['rounds']} rounds, both commits at once "
-             f"({m['steps']} steps per ID), CPU time, one thread each; medians (range), and "
-             "the median of the rounds' ratios.", "",
+    lines = [f"Side by side with `{rev}`: {m['rounds']} rounds, two at a time, each the two "
+             f"commits taking turns on one core in blocks of {BLOCK} steps ({m['steps']} steps "
+             "per ID), CPU time, one thread each; medians (range), and the median of the "
+             "rounds' ratios (a round's ratio: the median of its blocks' ratios to the "
+             "other's block of the next turn).", "",
              f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
-        ratio = _ratio(runs["this"], runs[rev], "ids", env_id, "steps_per_s")
+        ratio = _ratio(runs["this"], runs[rev], "blocks", env_id=env_id)
         lines.append(f"| {env_id}, steps/s | {ours[0]:,.0f} ({ours[1]:,.0f}-{ours[2]:,.0f}) | "
                      f"{theirs[0]:,.0f} ({theirs[1]:,.0f}-{theirs[2]:,.0f}) | {ratio} |")
     ours, theirs = (_median(runs[k], "vector") for k in ("this", rev))
-    ratio = _ratio(runs["this"], runs[rev], "vector")
+    ratio = _ratio(runs["this"], runs[rev], "vector_blocks")
     lines.append(f"| 8-world vector env, world-steps/s | {ours[0]:,.0f} | {theirs[0]:,.0f} | "
                  f"{ratio} |")
     # the vector env's ceiling: a world-step can be no faster than its physics alone
-    ceiling = [a["vector_physics"] / b["vector"]
-               for a, b in zip(runs["this"], runs[rev], strict=True)]
+    ceiling = _ratio(runs["this"], runs[rev], "vector_physics_blocks", "vector_blocks")
     physics = _median(runs["this"], "vector_physics")
     lines.append(f"| 8-world vector env's ceiling: its MuJoCo stepping alone, world-steps/s "
                  f"(against the other's whole vector env) | {physics[0]:,.0f} | "
-                 f"{theirs[0]:,.0f} | {statistics.median(ceiling):.2f}x "
-                 f"({min(ceiling):.2f}-{max(ceiling):.2f}) |")
+                 f"{theirs[0]:,.0f} | {ceiling} |")
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
         # the replay is the physics the env ran only where it ends in the env's state
