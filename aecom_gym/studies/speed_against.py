@@ -108,44 +108,60 @@ def single(env_id):
                 if term or trunc:
                     env.reset()
             rates.append(block / (time.process_time() - t))
-    # the naive physics, step by step: each env.step of a second run is followed at once by
-    # mj_step(nstep=substeps) from the state it started in, with the inputs it applied (ctrl,
-    # applied forces) and the model as it left it (the episode's robot, the hole friction's
-    # bounds and coefficients that step set): the physics that step ran, without the env's
-    # skipped work. Back to back, so both see the same drift of the host.
+    # the naive physics of each step: mj_step(nstep=substeps) from the state it started in,
+    # with the inputs it applied (ctrl, applied forces) and the model as it left it (the hole
+    # friction's bounds and coefficients that step set), replayed after each block of free
+    # steps: work between two timed steps would evict the env's caches and slow it (measured
+    # +10-18 %). A step whose replay does not end in its end state bit for bit (one of an
+    # earlier episode of the block, whose drawn robot the model no longer holds) is left out.
     m, d = u.model, u.data
     substeps = int(round(u.dt / m.opt.timestep))
     whole, inputs = mujoco.mjtState.mjSTATE_INTEGRATION, mujoco.mjtState.mjSTATE_USER
-    start = np.empty(mujoco.mj_stateSize(m, whole))
-    applied = np.empty(mujoco.mj_stateSize(m, inputs))
+    size = mujoco.mj_stateSize(m, whole)
+    start, end = np.empty((block, size)), np.empty((block, size))
+    applied = np.empty((block, mujoco.mj_stateSize(m, inputs)))
+    bounds = np.empty((block, m.ntendon))
+    wraps = np.empty((block, m.nwrap))
+    step_s, reached = np.empty(block), np.empty(size)
     twin = mujoco.MjData(m)
     env_s = physics = untimed = 0.0
     exact = 0
     for _ in range(steps // block):
         with turn:
-            for _ in range(block):
-                mujoco.mj_getState(m, d, start, whole)
+            for k in range(block):
+                mujoco.mj_getState(m, d, start[k], whole)
                 t = time.process_time()
                 _, _, term, trunc, _ = env.step(act(env, rng))
-                env_s += time.process_time() - t
-                mujoco.mj_getState(m, d, applied, inputs)
-                ends = 0
+                step_s[k] = time.process_time() - t
+                mujoco.mj_getState(m, d, end[k], whole)
+                mujoco.mj_getState(m, d, applied[k], inputs)
+                bounds[k] = m.tendon_frictionloss
+                wraps[k] = m.wrap_prm
+                if term or trunc:
+                    env.reset()
+            kept = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
+            for k in range(block):
+                m.tendon_frictionloss[:] = bounds[k]
+                m.wrap_prm[:] = wraps[k]
+                ends, spent = 0, [0.0, 0.0]
                 for paused in (False, True):  # as a plain loop runs it, then untimed
-                    mujoco.mj_setState(m, twin, start, whole)
-                    mujoco.mj_setState(m, twin, applied, inputs)
+                    mujoco.mj_setState(m, twin, start[k], whole)
+                    mujoco.mj_setState(m, twin, applied[k], inputs)
                     t = time.process_time()
                     if paused:
                         with timers.PAUSE:
                             mujoco.mj_step(m, twin, nstep=substeps)
-                        untimed += time.process_time() - t
                     else:
                         mujoco.mj_step(m, twin, nstep=substeps)
-                        physics += time.process_time() - t
-                    ends += (np.array_equal(twin.qpos, d.qpos)
-                             and np.array_equal(twin.qvel, d.qvel))
-                exact += ends == 2
-                if term or trunc:
-                    env.reset()
+                    spent[paused] = time.process_time() - t
+                    mujoco.mj_getState(m, twin, reached, whole)
+                    ends += np.array_equal(reached, end[k])
+                if ends == 2:
+                    exact += 1
+                    env_s += step_s[k]
+                    physics += spent[0]
+                    untimed += spent[1]
+            m.tendon_frictionloss[:], m.wrap_prm[:] = kept  # the model as the env left it
     env.close()
     # replay_exact: the share of steps whose replays ended in the env's state bit for bit
     n = steps // block * block
