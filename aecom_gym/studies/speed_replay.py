@@ -1,14 +1,17 @@
 """``env.step`` against the physics it runs, replayed alone: the speed benchmark's first table
 (``aecom_gym.studies.speed``).
 
-For each (env ID, action mode) row, a block runs ``env.step`` in flight, and after each step
-replays that step's physics twice on twin ``MjData``: the same model (the episode's drawn robot
-and the hole friction's bounds and coefficients, as that step set them) and the step's
-controls, once by the env's own physics step (with the floor gate's decision: "its physics")
-and once by a naive ``mj_step(nstep=substeps)`` ("naive physics", which computes the sensors in
-every substep and always detects collisions). Both twins end where the env ended, bit for bit
-(``tests/test_speed.py``). Each step and its replays run back to back, so all three see the same
-drift of a shared host. The difference of the times is what the env adds to its physics.
+For each (env ID, action mode) row, a block runs ``env.step`` in flight, recording what each
+step applied, then replays the block's physics step by step on two twin ``MjData`` from the
+episode's start: the same model (the episode's drawn robot and the hole friction's bounds and
+coefficients, as each step set them) and each step's controls, once by the env's own physics
+step (with the floor gate's decision: "its physics") and once by a naive
+``mj_step(nstep=substeps)`` ("naive physics", which computes the sensors in every substep,
+always detects collisions and runs MuJoCo's profiling timers). Both twins end where the env
+ended, bit for bit (``tests/test_speed.py``). The replays follow the block rather than each
+step, because work between two timed steps evicts the env's caches and slows it (+10-18 %
+measured); a block and its replays are a fraction of a second apart. The difference of the
+times is what the env adds to its physics.
 """
 
 from __future__ import annotations
@@ -67,6 +70,13 @@ def _replayed_block(env_id: str, mode: str, steps: int):
     world_0, skip = np.zeros(1, int), np.zeros(1, dtype=bool)
     gate, height = env.plant.floor_gate, env.robot.ids.root_position.start + 2  # the UAV's z
 
+    # what each step applied, for the replays after the block: its controls, the hole
+    # friction's bounds and coefficients it wrote into the model, the gate's decision
+    ctrls = np.empty((len(actions), model.nu))
+    bounds = np.empty((len(actions), model.ntendon))
+    wraps = np.empty((len(actions), model.nwrap))
+    skips = np.zeros(len(actions), dtype=bool)
+
     def block():
         env.reset()  # the episode's robot is drawn into the model, which the twin shares
         mujoco.mj_copyData(twin, model, env.data)
@@ -75,22 +85,32 @@ def _replayed_block(env_id: str, mode: str, steps: int):
         for k, action in enumerate(actions):
             if pilot is not None:  # outside the timed call
                 action[:4] = pilot(env.data)
-            if gate is not None:  # the gate's decision, for the replay
-                skip[:] = gate.clear(env.data.qpos[height:height + 1],
-                                     env.data.qvel[height:height + 1])
+            if gate is not None:
+                skips[k] = gate.clear(env.data.qpos[height:height + 1],
+                                      env.data.qvel[height:height + 1])[0]
             t = time.perf_counter()
             terminated = env.step(action)[2]
             env_s += time.perf_counter() - t
             if terminated:  # a crashed robot's physics (floor contacts) is not flight
                 raise RuntimeError(f"{env_id} ({mode}): the episode ended at step {k} of the "
                                    "benchmark; it would not time flight")
-            twin.ctrl[:] = naive.ctrl[:] = env.data.ctrl
+            ctrls[k] = env.data.ctrl
+            bounds[k] = model.tendon_frictionloss
+            wraps[k] = model.wrap_prm
+        # the replays after the block, not between its steps: work between two timed steps
+        # evicts the env's caches and slows it (+10-18 % measured)
+        kept = model.tendon_frictionloss.copy(), model.wrap_prm.copy()
+        for k in range(len(actions)):
+            model.tendon_frictionloss[:], model.wrap_prm[:] = bounds[k], wraps[k]
+            twin.ctrl[:] = naive.ctrl[:] = ctrls[k]
+            skip[0] = skips[k]
             t = time.perf_counter()
             twin_physics.step(world_0, env.substeps, skip)
             physics_s += time.perf_counter() - t
             t = time.perf_counter()
             mujoco.mj_step(model, naive, nstep=env.substeps)
             naive_s += time.perf_counter() - t
+        model.tendon_frictionloss[:], model.wrap_prm[:] = kept
         block.end = {"env": env.data.qpos.copy(), "replay": twin.qpos.copy(),
                      "naive": naive.qpos.copy()}
         return env_s, physics_s, naive_s
