@@ -114,6 +114,7 @@ def single(env_id):
     # steps: work between two timed steps would evict the env's caches and slow it (measured
     # +10-18 %). A step whose replay does not end in its end state bit for bit (one of an
     # earlier episode of the block, whose drawn robot the model no longer holds) is left out.
+    # The ratio is within this process, so it needs no turns with the other.
     m, d = u.model, u.data
     substeps = int(round(u.dt / m.opt.timestep))
     whole, inputs = mujoco.mjtState.mjSTATE_INTEGRATION, mujoco.mjtState.mjSTATE_USER
@@ -126,8 +127,8 @@ def single(env_id):
     twin = mujoco.MjData(m)
     env_s = physics = untimed = 0.0
     exact = 0
-    for _ in range(steps // block):
-        with turn:
+    with turn:  # one turn: a process that takes the core over runs cold for its first steps
+        for _ in range(steps // block):
             for k in range(block):
                 mujoco.mj_getState(m, d, start[k], whole)
                 t = time.process_time()
