@@ -274,8 +274,9 @@ def test_against_measures_a_tree_and_tabulates_medians():
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table
     over = run["ids"]["AeCoM/aerial-grasp-v0"]["over_physics"]
-    assert (f"| AeCoM/aerial-grasp-v0, env.step / naive physics (replays ending in the env's "
-            f"state bit for bit: 100% / 100%) | {over:.3f} ({over:.2f}-{over:.2f}) | "
+    assert (f"| AeCoM/aerial-grasp-v0, env.step / naive physics (steps whose replays ended in "
+            f"the env's state bit for bit, the rest left out: 100% / 100%) | {over:.3f} "
+            f"({over:.2f}-{over:.2f}) | "
             f"{over:.3f} ({over:.2f}-{over:.2f}) | |") in table
     untimed = run["ids"]["AeCoM/hover-bend-v0"]["over_untimed"]
     assert (f"| AeCoM/hover-bend-v0, env.step / untimed naive physics (MuJoCo's profiling timers "
@@ -295,3 +296,19 @@ def test_against_an_unknown_revision_says_so():
 
     with pytest.raises(SystemExit, match="--against no-such-rev"):
         speed_against.checkout("no-such-rev", Path("/tmp") / "aecom-no-such-rev")
+
+
+def test_core_drift_samples_every_core_and_correlates(capsys):
+    from aecom_gym.studies import core_drift
+
+    runs = core_drift.sample(0.5, cores=2)
+    assert len(runs) == 2 and all(r.shape[1] == 2 and len(r) >= 3 for r in runs)
+    assert all(_positive(float(r[:, 1].min())) for r in runs)
+    x = np.arange(100.0) % 7
+    assert core_drift.autocorrelation(x, 7) == pytest.approx(1.0)
+    assert math.isnan(core_drift.autocorrelation(np.ones(10), 1))
+    assert -1.0 <= core_drift.cross_correlation(*runs) <= 1.0
+    core_drift.main(["--seconds", "0.3"])
+    assert "corr. at lag 1" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        core_drift.main(["--seconds", "0"])

@@ -390,8 +390,9 @@ def format_table(m: dict) -> str:
         ours, theirs = (_median(runs[k], "ids", env_id, "over_physics") for k in ("this", rev))
         # the replay is the physics the env ran only where it ends in the env's state
         exact = (min(_values(runs[k], "ids", env_id, "replay_exact")) for k in ("this", rev))
-        lines.append(f"| {env_id}, env.step / naive physics (replays ending in the env's "
-                     "state bit for bit: {:.0%} / {:.0%}) | ".format(*exact)
+        lines.append(f"| {env_id}, env.step / naive physics (steps whose replays ended in "
+                     "the env's state bit for bit, the rest left out: {:.0%} / {:.0%}) | "
+                     .format(*exact)
                      + f"{ours[0]:.3f} ({ours[1]:.2f}-{ours[2]:.2f}) | "
                      f"{theirs[0]:.3f} ({theirs[1]:.2f}-{theirs[2]:.2f}) | |")
     for env_id in runs["this"][0]["ids"]:

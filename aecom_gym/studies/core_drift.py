@@ -1,0 +1,95 @@
+"""How fast each core runs MuJoCo over time: why ``bench --against`` takes turns on one core.
+
+    python -m aecom_gym.studies.core_drift               # 20 s on every core at once
+    python -m aecom_gym.studies.core_drift --seconds 5
+
+One process per core (pinned where the platform allows), all at once, steps the robot from its
+hover keyframe ``SAMPLE_STEPS`` times per sample (~15 ms), over and over, and records the CPU
+time of each sample. It prints, per core, the percentiles of us per ``mj_step`` and the
+correlation of a sample with the one ``lag`` samples later, and the correlation of the cores'
+samples taken at the same time. On a host that shares its cores, a core's speed jumps by tens
+of percent and holds for hundreds of ms, independently per core: high correlation at short
+lags, low between cores. Two processes compared on two cores at once then differ by their
+cores, and two compared in long turns by the drift; short turns on one core see the same core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SAMPLE_STEPS = 1000
+LAGS = (1, 2, 5, 10, 20, 50)
+
+_SAMPLER = r"""
+import json, os, sys, time
+import mujoco
+from aecom_gym.model import load_model
+if sys.argv[2] != "-" and hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {int(sys.argv[2])})
+m = load_model(); d = mujoco.MjData(m)
+key, n, out = m.key("hover").id, int(sys.argv[3]), []
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    mujoco.mj_resetDataKeyframe(m, d, key)
+    t, c = time.monotonic(), time.process_time()
+    mujoco.mj_step(m, d, nstep=n)
+    out.append((t, 1e6 * (time.process_time() - c) / n))
+print(json.dumps(out))
+"""
+
+
+def sample(seconds: float, cores: int | None = None) -> list[np.ndarray]:
+    """Per core, an (n, 2) array of (monotonic start s, us per ``mj_step``) samples."""
+    cores = cores or os.cpu_count() or 1
+    procs = [subprocess.Popen([sys.executable, "-c", _SAMPLER, str(seconds),
+                               str(c) if cores > 1 else "-", str(SAMPLE_STEPS)],
+                              stdout=subprocess.PIPE, text=True) for c in range(cores)]
+    outs = [p.communicate()[0] for p in procs]
+    if any(p.returncode for p in procs):
+        raise RuntimeError("a sampling process failed")
+    return [np.array(json.loads(o)) for o in outs]
+
+
+def autocorrelation(x: np.ndarray, lag: int) -> float:
+    """Correlation of ``x[i]`` with ``x[i + lag]`` (nan where too short or constant)."""
+    if len(x) <= lag + 2 or np.std(x) == 0:
+        return float("nan")
+    return float(np.corrcoef(x[:-lag], x[lag:])[0, 1])
+
+
+def cross_correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Correlation of two cores' us per step at the same times (b interpolated at a's)."""
+    if len(a) < 3 or len(b) < 3:
+        return float("nan")
+    return float(np.corrcoef(a[:, 1], np.interp(a[:, 0], b[:, 0], b[:, 1]))[0, 1])
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description="each core's MuJoCo speed over time")
+    p.add_argument("--seconds", type=float, default=20.0)
+    args = p.parse_args(argv)
+    if args.seconds <= 0:
+        p.error("--seconds must be positive")
+    runs = sample(args.seconds)
+    print(f"{SAMPLE_STEPS} mj_step of the hover keyframe per sample, {args.seconds:g} s on "
+          f"{len(runs)} core(s) at once\n")
+    print("| core | samples | us per mj_step, 5 / 50 / 95 % | "
+          + " | ".join(f"corr. at lag {k}" for k in LAGS) + " |")
+    print("|---|---|---|" + "---|" * len(LAGS))
+    for c, run in enumerate(runs):
+        q = np.percentile(run[:, 1], [5, 50, 95])
+        lags = " | ".join(f"{autocorrelation(run[:, 1], k):.2f}" for k in LAGS)
+        print(f"| {c} | {len(run)} | {q[0]:.1f} / {q[1]:.1f} / {q[2]:.1f} | {lags} |")
+    if len(runs) > 1:
+        print(f"\ncorrelation of core 0 and core 1 at the same times: "
+              f"{cross_correlation(runs[0], runs[1]):.2f}")
+
+
+if __name__ == "__main__":
+    main()
