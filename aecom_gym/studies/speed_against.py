@@ -24,11 +24,14 @@ them, measured one process at a time.
 - **vector env, per world-step**: ``gym.make_vec(id, 8, vectorization_mode="vector_entry_point")``
   world-steps per CPU second.
 - **over naive physics**: ``env.step``'s time over ``mj_step(nstep=substeps)`` replaying the
-  physics of the same steps, each step followed at once by its replay: from the state the step
-  started in, with the inputs it applied and the model as it left it (the episode's drawn
-  robot, the hole friction's bounds and coefficients). What the env adds to MuJoCo. In this
-  checkout the replay ends in the env's state bit for bit (``replay_exact``, the share of
-  steps that did; the env's physics skips work, never changes it). The naive replay is a plain
+  physics of the same steps, in blocks of ``BLOCK`` free steps, each block followed by the
+  replays of its steps: each from the state the step started in, with the inputs it applied
+  and the model as it left it (the hole friction's bounds and coefficients). What the env adds
+  to MuJoCo. A replay between two timed steps would evict the env's caches and slow it. Only
+  steps whose replays end in the env's state bit for bit count (``replay_exact``, their share:
+  the rest are an earlier episode's of the block, whose drawn robot the model no longer holds;
+  the env's physics skips work, never changes it). One turn per ID: the ratio is within one
+  process, and a process that takes the core over runs cold at first. The naive replay is a plain
   ``mj_step``, MuJoCo's profiling timers included, as a user's loop runs it; the **untimed**
   rows replay each step a second time with the timers paused, as this checkout's physics step
   pauses them (``aecom_gym.envs.timers``, loaded into either tree by path).
