@@ -30,7 +30,7 @@ A scene of one kinematic tree (``model.ntree == 1``: every ID but aerial-grasp, 
 second tree) steps without MuJoCo's island discovery: islands group the trees that constraints
 couple, so one tree is one island at most, and finding it is work without effect (1-2 % of a
 step), bit-identically. Every step runs with MuJoCo's profiling timers paused (``timers``):
-~6 % of a step, bit-identically.
+3-5 % of a plain ``mj_step`` and more of the env's cheaper one, bit-identically.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """MuJoCo's profiling timers, paused while an env steps its physics.
 
 MuJoCo times the stages of every ``mj_step`` into ``data.timer`` through one process-wide
-callback, ``mjcb_time``, and its Python bindings install a clock there: some 40 clock reads per
+callback, ``mjcb_time``, and its Python bindings install a clock there: 38 clock reads per
 ``mj_step``, 3-5 % of a plain ``mj_step`` of the flying robot (``python -m
 aecom_gym.studies.speed_split ID --timers``) and more of the env's cheaper one. Nothing in the
 dynamics reads a timer, so the env's physics steps with the callback unset, bit-identically, and

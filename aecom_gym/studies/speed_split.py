@@ -206,7 +206,8 @@ def timer_cost(env_id: str, steps: int, rounds: int = 5,
     """(us per ``mj_step`` with MuJoCo's profiling timers on, us with them paused as the env's
     physics step pauses them): one control step of ``mj_step(nstep=substeps)`` replayed from
     each of ``steps`` states the env visits under random actions, in ``rounds`` interleaved
-    rounds (CPU time, medians); the model keeps the last step's friction tendons."""
+    rounds (CPU time, medians), each state with the friction bounds its step set (the hole
+    tendons' coefficients stay the last step's)."""
     from aecom_gym.envs.timers import PAUSE
 
     if not PAUSE.active:
