@@ -62,7 +62,7 @@ VECTOR_ID = "AeCoM/hover-bend-v0"
 
 #: run in a fresh process with the measured tree first on sys.path; prints one JSON line
 _MEASURE = r"""
-import importlib.util, json, os, sys, time
+import contextlib, importlib.util, json, os, sys, time
 import gymnasium as gym, mujoco, numpy as np
 import aecom_gym
 
@@ -152,10 +152,7 @@ def single(env_id):
                     mujoco.mj_setState(m, twin, start[k], whole)
                     mujoco.mj_setState(m, twin, applied[k], inputs)
                     t = time.process_time()
-                    if paused:
-                        with timers.PAUSE:
-                            mujoco.mj_step(m, twin, nstep=substeps)
-                    else:
+                    with timers.PAUSE if paused else contextlib.nullcontext():
                         mujoco.mj_step(m, twin, nstep=substeps)
                     spent[paused] = time.process_time() - t
                     mujoco.mj_getState(m, twin, reached, whole)

@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections import Counter
+from contextlib import nullcontext
 
 import gymnasium as gym
 import mujoco
@@ -206,8 +207,8 @@ def timer_cost(env_id: str, steps: int, rounds: int = 5,
     """(us per ``mj_step`` with MuJoCo's profiling timers on, us with them paused as the env's
     physics step pauses them): one control step of ``mj_step(nstep=substeps)`` replayed from
     each of ``steps`` states the env visits under random actions, in ``rounds`` interleaved
-    rounds (CPU time, medians), each state with the friction bounds its step set (the hole
-    tendons' coefficients stay the last step's)."""
+    rounds (``_replayed``'s times, medians), each state with the friction bounds its step set
+    (the hole tendons' coefficients stay the last step's)."""
     from aecom_gym.envs.timers import PAUSE
 
     if not PAUSE.active:
@@ -218,20 +219,12 @@ def timer_cost(env_id: str, steps: int, rounds: int = 5,
     env.reset(seed=0)
     states = visited_states(env, lambda: _random_action(env, rng), steps)
     m, scratch, n = u.model, mujoco.MjData(u.model), u.frame_skip
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
 
     def block(paused: bool) -> float:
         spent = 0.0
         for s, bounds in states:
-            mujoco.mj_setState(m, scratch, s, kind)
-            m.tendon_frictionloss[:] = bounds
-            t = time.process_time()
-            if paused:
-                with PAUSE:
-                    mujoco.mj_step(m, scratch, nstep=n)
-            else:
-                mujoco.mj_step(m, scratch, nstep=n)
-            spent += time.process_time() - t
+            with PAUSE if paused else nullcontext():
+                spent += _replayed(m, scratch, s, bounds, n)
         return 1e6 * spent / (len(states) * n)
 
     times = [(block(False), block(True)) for _ in range(rounds)]
