@@ -6,6 +6,7 @@ finite positive measurement and that every ratio, rate and share is the one its 
 """
 
 import math
+import os
 import re
 import shutil
 import statistics
@@ -308,6 +309,11 @@ def test_core_drift_samples_every_core_and_correlates(capsys):
     assert core_drift.autocorrelation(x, 7) == pytest.approx(1.0)
     assert math.isnan(core_drift.autocorrelation(np.ones(10), 1))
     assert -1.0 <= core_drift.cross_correlation(*runs) <= 1.0
+    # pinned within the process's own affinity mask, unpinned where it allows one CPU
+    assert core_drift.pins(3, [2, 5]) == ["2", "5", "2"]
+    assert core_drift.pins(2, [3]) == core_drift.pins(2, None) == ["-", "-"]
+    if hasattr(os, "sched_getaffinity"):
+        assert core_drift.pinnable_cores() == sorted(os.sched_getaffinity(0))
     core_drift.main(["--seconds", "0.3"])
     assert "corr. at lag 1" in capsys.readouterr().out
     with pytest.raises(SystemExit):

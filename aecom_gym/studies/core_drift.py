@@ -44,12 +44,32 @@ print(json.dumps(out))
 """
 
 
+def pinnable_cores() -> list[int] | None:
+    """The CPUs this process may run on (its affinity mask: a container, ``taskset`` or a Ray
+    worker gives fewer than the machine has), to pin measuring processes to; None where the
+    platform cannot pin."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    return sorted(os.sched_getaffinity(0))
+
+
+def pins(n: int, allowed: list[int] | None) -> list[str]:
+    """The CPU each of ``n`` processes is pinned to, from the ``allowed`` ones in turn ("-":
+    unpinned, where fewer than two are allowed or the platform cannot pin)."""
+    if not allowed or len(allowed) < 2:
+        return ["-"] * n
+    return [str(allowed[k % len(allowed)]) for k in range(n)]
+
+
 def sample(seconds: float, cores: int | None = None) -> list[np.ndarray]:
-    """Per core, an (n, 2) array of (monotonic start s, us per ``mj_step``) samples."""
-    cores = cores or os.cpu_count() or 1
-    procs = [subprocess.Popen([sys.executable, "-c", _SAMPLER, str(seconds),
-                               str(c) if cores > 1 else "-", str(SAMPLE_STEPS)],
-                              stdout=subprocess.PIPE, text=True) for c in range(cores)]
+    """Per process, an (n, 2) array of (monotonic start s, us per ``mj_step``) samples: one
+    process on each of ``cores`` of the ``pinnable_cores`` (default: all of them), unpinned
+    where fewer than two can be pinned to."""
+    allowed = pinnable_cores()
+    cores = cores or (len(allowed) if allowed else os.cpu_count() or 1)
+    procs = [subprocess.Popen([sys.executable, "-c", _SAMPLER, str(seconds), cpu,
+                               str(SAMPLE_STEPS)], stdout=subprocess.PIPE, text=True)
+             for cpu in pins(cores, allowed)]
     outs = [p.communicate()[0] for p in procs]
     if any(p.returncode for p in procs):
         raise RuntimeError("a sampling process failed")

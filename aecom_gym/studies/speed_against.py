@@ -314,7 +314,10 @@ def checkout(rev: str, into: Path) -> Path:
 def compare(rev: str, rounds: int, steps: int) -> dict:
     """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
     core, the other commit starting on the second), each a ``pair`` on its core."""
-    cores = (os.cpu_count() or 1) >= 2
+    from aecom_gym.studies.core_drift import pinnable_cores
+
+    cores = pinnable_cores()
+    cpus = cores[:2] if cores and len(cores) >= 2 else [None, None]
     with tempfile.TemporaryDirectory() as tmp:
         other = checkout(rev, Path(tmp) / "tree")
         try:
@@ -324,7 +327,7 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
                 n = min(2, rounds - r)
                 with ThreadPoolExecutor(n) as pool:
                     done = list(pool.map(
-                        lambda k: pair(trees, ("this", rev)[k], steps, k if cores else None),
+                        lambda k: pair(trees, ("this", rev)[k], steps, cpus[k]),
                         range(n)))
                 for outs in done:
                     for name in trees:
