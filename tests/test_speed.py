@@ -222,6 +222,18 @@ def test_physics_in_env_times_the_envs_mj_step_against_its_replay(capsys):
     assert "the naive replay" in capsys.readouterr().out
 
 
+def test_physics_in_env_counts_only_replays_that_end_in_the_envs_state(monkeypatch):
+    """A replay that is not the env's physics (here: one substep short) never counts, so the
+    measure says so instead of timing it."""
+    from aecom_gym.studies import speed_split
+
+    replayed = speed_split._replayed
+    monkeypatch.setattr(speed_split, "_replayed",
+                        lambda m, d, s, b, n: replayed(m, d, s, b, n - 1))
+    with pytest.raises(RuntimeError, match="0 of 3 replays ended in the env's state"):
+        speed_split.physics_in_env("AeCoM/hover-bend-v0", steps=3)
+
+
 def test_timer_cost_replays_the_visited_states_timed_and_paused(capsys, monkeypatch):
     from aecom_gym.envs.timers import PAUSE
     from aecom_gym.studies import speed_split

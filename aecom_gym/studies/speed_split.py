@@ -154,40 +154,69 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
     return out
 
 
+BLOCK = 30  # free env steps between replays: a replay between two timed steps slows the env
+
+
 def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[float, float]:
     """(us per control step of the env's own ``mj_step`` calls, us of ``mj_step(nstep=
-    substeps)`` from the state each step started from, replayed right after that step on a
-    scratch ``MjData``, on the model as the step left it: the episode's drawn robot and the
-    step's hole friction), in one process under random actions: what the env's physics costs
-    against the naive physics ``python -m aecom_gym.bench`` divides by."""
+    substeps)`` replayed from the state each step's physics started in), in one process under
+    random actions: what the env's physics costs against the naive physics ``python -m
+    aecom_gym.bench`` divides by.
+
+    The env runs ``BLOCK`` steps freely, then each is replayed on a scratch ``MjData`` with
+    the inputs and hole-friction fields (``tendon_frictionloss``, ``wrap_prm``) it stepped
+    with. Only steps whose replay ends in the env's integration state bit for bit count (a
+    reset within the block draws a new robot into the model, so the steps of the episode
+    before it drop out); ``steps`` counted steps are measured."""
     env = gym.make(env_id, action_mode=action_mode)
     u = env.unwrapped
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     world = getattr(u.physics, "inner", u.physics)  # the SingleWorld under the friction
-    spent, step = [0.0], world._mj_step
+    m, d, n = u.model, u.data, u.frame_skip
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    size = mujoco.mj_stateSize(m, kind)
+    spent, record, mj_step, inner_step = [0.0], [], world._mj_step, world.step
 
     def timed(nstep: int) -> None:
         t = time.perf_counter()
-        step(nstep)
+        mj_step(nstep)
         spent[0] += time.perf_counter() - t
 
-    world._mj_step = timed  # the instance attribute shadows the method
-    m, d = u.model, u.data
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
-    scratch, s = mujoco.MjData(m), np.empty(mujoco.mj_stateSize(m, kind))
-    in_env = replay = 0.0
-    for i in range(20 + steps):  # the first 20 load the kernels
-        mujoco.mj_getState(m, d, s, kind)
+    def recorded(*args, **kwargs) -> None:
+        start, end = np.empty(size), np.empty(size)
+        mujoco.mj_getState(m, d, start, kind)
+        fields = (m.tendon_frictionloss.copy(), m.wrap_prm.copy())
         spent[0] = 0.0
-        _, _, term, trunc, _ = env.step(_random_action(env, rng))
-        if i >= 20:  # before a reset draws the next episode's robot into the model
-            in_env += spent[0]
-            replay += _replayed(m, scratch, s, m.tendon_frictionloss, u.frame_skip)
-        if term or trunc:
-            env.reset()
-    del world._mj_step
+        inner_step(*args, **kwargs)
+        mujoco.mj_getState(m, d, end, kind)
+        record.append((start, end, fields, spent[0]))
+
+    world._mj_step, world.step = timed, recorded  # instance attributes shadow the methods
+    scratch, end = mujoco.MjData(m), np.empty(size)
+    in_env = replay = 0.0
+    counted, warm = 0, 20  # the first steps load the kernels
+    for _ in range(20 * (1 + steps // BLOCK)):  # far more blocks than a normal run needs
+        if counted == steps:
+            break
+        record.clear()
+        for _ in range(BLOCK):
+            _, _, term, trunc, _ = env.step(_random_action(env, rng))
+            if term or trunc:
+                env.reset()
+        saved = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
+        for start, final, (bounds, wrap), ours in record[warm:]:
+            m.wrap_prm[:] = wrap
+            naive = _replayed(m, scratch, start, bounds, n)
+            mujoco.mj_getState(m, scratch, end, kind)
+            if np.array_equal(end, final) and counted < steps:
+                in_env, replay, counted = in_env + ours, replay + naive, counted + 1
+        m.tendon_frictionloss[:], m.wrap_prm[:] = saved
+        warm = 0
+    del world._mj_step, world.step
     env.close()
+    if counted < steps:
+        raise RuntimeError(f"{env_id}: {counted} of {steps} replays ended in the env's state")
     return 1e6 * in_env / steps, 1e6 * replay / steps
 
 
