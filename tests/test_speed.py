@@ -281,8 +281,10 @@ def test_against_measures_a_tree_and_tabulates_medians():
         assert row["replay_exact"] == 1.0
     fake = {"rev": "abc", "rounds": 3, "steps": 10, "first_use": {"this": (9.0, 1.0),
                                                                    "abc": (0.5, 0.5)},
-            "runs": {"this": [run, run, run], "abc": [run, run, run]}}
+            "runs": {"this": [run, run, run], "abc": [run, run, run]},
+            "raw_mj_step_us": (12.25, 19.5)}
     table = speed_against.format_table(fake)
+    assert "took 12.2 us before the rounds and 19.5 us after" in table
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table

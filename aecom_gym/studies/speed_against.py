@@ -315,7 +315,9 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
     """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
     core, the other commit starting on the second), each a ``pair`` on its core."""
     from aecom_gym.studies.core_drift import pinnable_cores
+    from aecom_gym.studies.speed import raw_mj_step
 
+    host = [1e6 * raw_mj_step(2000, 5)]  # how loaded the host is, before and after
     cores = pinnable_cores()
     cpus = cores[:2] if cores and len(cores) >= 2 else [None, None]
     with tempfile.TemporaryDirectory() as tmp:
@@ -333,11 +335,13 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
                     for name in trees:
                         runs[name].append(outs[name])
                 print(f"round {r + n}/{rounds} measured", file=sys.stderr)
+            host.append(1e6 * raw_mj_step(2000, 5))
             starts = {name: first_use(tree) for name, tree in trees.items()}
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(other)], capture_output=True)
-    return {"rev": rev, "rounds": rounds, "steps": steps, "runs": runs, "first_use": starts}
+    return {"rev": rev, "rounds": rounds, "steps": steps, "runs": runs, "first_use": starts,
+            "raw_mj_step_us": tuple(host)}
 
 
 def _values(rows: list[dict], *keys: str) -> list[float]:
@@ -372,7 +376,10 @@ def format_table(m: dict) -> str:
              f"commits taking turns on one core in blocks of {BLOCK} steps ({m['steps']} steps "
              "per ID), CPU time, one thread each; medians (range), and the median of the "
              "rounds' ratios (a round's ratio: the median of its blocks' ratios to the "
-             "other's block of the next turn).", "",
+             "other's block of the next turn). The host: a raw `mj_step` of the hovering "
+             "robot (`studies.speed.raw_mj_step`) took {:.1f} us before the rounds and {:.1f} "
+             "us after."
+             .format(*m["raw_mj_step_us"]), "",
              f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
