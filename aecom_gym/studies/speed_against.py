@@ -60,162 +60,9 @@ ROOT = Path(__file__).resolve().parents[2]
 #: the env ID of the vector-env rows
 VECTOR_ID = "AeCoM/hover-bend-v0"
 
-#: run in a fresh process with the measured tree first on sys.path; prints one JSON line
-_MEASURE = r"""
-import contextlib, importlib.util, json, os, sys, time
-import gymnasium as gym, mujoco, numpy as np
-import aecom_gym
-
-steps, block, vector_id = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-# this checkout's pause of MuJoCo's profiling timers, loaded by path: the other tree may lack it
-spec = importlib.util.spec_from_file_location("timers", sys.argv[4])
-timers = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(timers)
-turn_in, turn_out = int(sys.argv[5]), int(sys.argv[6])
-env_ids = sys.argv[7].split(",")  # this checkout's, so both processes run the same turns
-if sys.argv[8] != "-" and hasattr(os, "sched_setaffinity"):
-    os.sched_setaffinity(0, {int(sys.argv[8])})  # the core both processes take turns on
-
-# The two commits take turns on one core, one section of work each: a timed block of one and
-# the other's next block see the same contention of the core, which on a shared host changes
-# over hundreds of ms. The other's exit (EOF) ends the turns.
-starts = []  # monotonic s at each turn's start (CLOCK_MONOTONIC: one clock for both)
-class Turn:
-    def __enter__(self):
-        os.read(turn_in, 1)
-        starts.append(time.monotonic())
-    def __exit__(self, *exc):
-        try:
-            os.write(turn_out, b".")
-        except BrokenPipeError:
-            pass
-turn = Turn()
-
-def act(env, rng):
-    return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-
-def single(env_id):
-    with turn:
-        env = gym.make(env_id)
-        u = env.unwrapped
-        rng = np.random.default_rng(0)
-        env.reset(seed=0)
-        for _ in range(20):
-            env.step(act(env, rng))
-    rates = []
-    for _ in range(steps // block):
-        with turn:
-            t = time.process_time()
-            for _ in range(block):
-                _, _, term, trunc, _ = env.step(act(env, rng))
-                if term or trunc:
-                    env.reset()
-            rates.append(block / (time.process_time() - t))
-    # the naive physics of each step: mj_step(nstep=substeps) from the state it started in,
-    # with the inputs it applied (ctrl, applied forces) and the model as it left it (the hole
-    # friction's bounds and coefficients that step set), replayed after each block of free
-    # steps: work between two timed steps would evict the env's caches and slow it (measured
-    # +10-18 %). A step whose replay does not end in its end state bit for bit (one of an
-    # earlier episode of the block, whose drawn robot the model no longer holds) is left out.
-    # The ratio is within this process, so it needs no turns with the other.
-    m, d = u.model, u.data
-    substeps = int(round(u.dt / m.opt.timestep))
-    whole, inputs = mujoco.mjtState.mjSTATE_INTEGRATION, mujoco.mjtState.mjSTATE_USER
-    size = mujoco.mj_stateSize(m, whole)
-    start, end = np.empty((block, size)), np.empty((block, size))
-    applied = np.empty((block, mujoco.mj_stateSize(m, inputs)))
-    bounds = np.empty((block, m.ntendon))
-    wraps = np.empty((block, m.nwrap))
-    step_s, reached = np.empty(block), np.empty(size)
-    twin = mujoco.MjData(m)
-    env_s = physics = untimed = 0.0
-    exact = 0
-    with turn:  # one turn: a process that takes the core over runs cold for its first steps
-        for _ in range(steps // block):
-            for k in range(block):
-                mujoco.mj_getState(m, d, start[k], whole)
-                t = time.process_time()
-                _, _, term, trunc, _ = env.step(act(env, rng))
-                step_s[k] = time.process_time() - t
-                mujoco.mj_getState(m, d, end[k], whole)
-                mujoco.mj_getState(m, d, applied[k], inputs)
-                bounds[k] = m.tendon_frictionloss
-                wraps[k] = m.wrap_prm
-                if term or trunc:
-                    env.reset()
-            kept = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
-            for k in range(block):
-                m.tendon_frictionloss[:] = bounds[k]
-                m.wrap_prm[:] = wraps[k]
-                ends, spent = 0, [0.0, 0.0]
-                for paused in (False, True):  # as a plain loop runs it, then untimed
-                    mujoco.mj_setState(m, twin, start[k], whole)
-                    mujoco.mj_setState(m, twin, applied[k], inputs)
-                    t = time.process_time()
-                    with timers.PAUSE if paused else contextlib.nullcontext():
-                        mujoco.mj_step(m, twin, nstep=substeps)
-                    spent[paused] = time.process_time() - t
-                    mujoco.mj_getState(m, twin, reached, whole)
-                    ends += np.array_equal(reached, end[k])
-                if ends == 2:
-                    exact += 1
-                    env_s += step_s[k]
-                    physics += spent[0]
-                    untimed += spent[1]
-            m.tendon_frictionloss[:], m.wrap_prm[:] = kept  # the model as the env left it
-    env.close()
-    # replay_exact: the share of steps whose replays ended in the env's state bit for bit
-    n = steps // block * block
-    return {"blocks": rates, "steps_per_s": float(np.median(rates)),
-            "over_physics": env_s / physics, "over_untimed": env_s / untimed,
-            "replay_exact": exact / n}
-
-# a list whose one entry adds up the CPU time of this tree's MuJoCo stepping in a vector env
-# (its plant's physics backend, under the hole friction's refresh, wrapped); None in a tree
-# without that backend (another commit)
-def physics_clock(envs):
-    plant = getattr(getattr(envs.unwrapped, "env", None), "plant", None)
-    if plant is None:
-        return None
-    backend = getattr(plant.physics, "inner", plant.physics)
-    spent, step = [0.0], backend.step
-    def timed(*args, **kwargs):
-        t = time.process_time()
-        step(*args, **kwargs)
-        spent[0] += time.process_time() - t
-    backend.step = timed
-    return spent
-
-def vector(env_id, n_envs=8):
-    vblock = max(block // n_envs, 1)
-    with turn:
-        envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point")
-        rng = np.random.default_rng(0)
-        envs.reset(seed=0)
-        shape = envs.action_space.shape
-        for _ in range(10):
-            envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
-        clock = physics_clock(envs)
-    rates, physics = [], []
-    for _ in range(max(steps // 3 // vblock, 4)):
-        with turn:
-            spent = 0.0 if clock is None else clock[0]
-            t = time.process_time()
-            for _ in range(vblock):
-                envs.step(rng.uniform(-1, 1, shape).astype(np.float32))
-            rates.append(n_envs * vblock / (time.process_time() - t))
-            if clock is not None:
-                physics.append(n_envs * vblock / (clock[0] - spent))
-    envs.close()
-    return rates, physics or None
-
-ids = {i: single(i) for i in env_ids}
-rates, physics = vector(vector_id)
-print(json.dumps({"ids": ids, "vector_blocks": rates, "vector": float(np.median(rates)),
-                  "vector_physics_blocks": physics,
-                  "vector_physics": None if physics is None else float(np.median(physics)),
-                  "turn_starts": starts}))
-"""
+#: one tree's measurement (``speed_against_child``), run as ``python -c`` text in a fresh
+#: process with the measured tree first on ``PYTHONPATH``; prints one JSON line
+_MEASURE = Path(__file__).with_name("speed_against_child.py").read_text()
 
 _FIRST_USE = r"""
 import gymnasium as gym, numpy as np
@@ -232,10 +79,10 @@ BLOCK = 30
 
 def measure_args(steps: int, turn_in: int, turn_out: int, cpu: int | None = None,
                  block: int = BLOCK) -> list[str]:
-    """``_MEASURE``'s command line: steps per ID, steps per block, the vector env's ID, this
-    checkout's ``timers.py`` (the untimed naive replay's pause, for either tree), the file
-    descriptors it takes and hands over its turn on, this checkout's env IDs, the core it runs
-    on ("-": any)."""
+    """``speed_against_child``'s command line: steps per ID, steps per block, the vector
+    env's ID, this checkout's ``timers.py`` (the untimed naive replay's pause, for either
+    tree), the file descriptors it takes and hands over its turn on, this checkout's env IDs,
+    the core it runs on ("-": any)."""
     import aecom_gym
 
     return [str(steps), str(block), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py"),
@@ -245,8 +92,8 @@ def measure_args(steps: int, turn_in: int, turn_out: int, cpu: int | None = None
 
 def pair(trees: dict[str, Path], first: str, steps: int, cpu: int | None,
          block: int = BLOCK) -> dict[str, dict]:
-    """Both trees' ``_MEASURE`` taking turns on one core (``cpu``; None: unpinned), ``first``
-    starting: each process's output by name."""
+    """Both trees' measurements (``_MEASURE``) taking turns on one core (``cpu``; None:
+    unpinned), ``first`` starting: each process's output by name."""
     (a, tree_a), (b, tree_b) = sorted(trees.items(), key=lambda kv: kv[0] != first)
     a_in, b_out = os.pipe()  # b hands the turn to a
     b_in, a_out = os.pipe()  # a hands the turn to b
