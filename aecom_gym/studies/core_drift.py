@@ -18,9 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
+import time
 
+import mujoco
 import numpy as np
 
 SAMPLE_STEPS = 1000
@@ -42,6 +45,33 @@ while time.monotonic() < end:
     out.append((t, 1e6 * (time.process_time() - c) / n))
 print(json.dumps(out))
 """
+
+
+def raw_mj_step(steps: int, repeats: int) -> float:
+    """Seconds per ``mj_step`` of this process in hover with noisy controls (MuJoCo
+    testspeed's method): from the hover keyframe, warm up, then time ``steps`` steps with
+    small random control noise; the median of ``repeats`` blocks. How loaded the host is:
+    11.7 us on the 2-core VM with a quiet host, 14-23 us on a contended one."""
+    from aecom_gym.model import load_model
+
+    model = load_model()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    key = model.key("hover").id
+    span = model.actuator_ctrlrange[:, 1] - model.actuator_ctrlrange[:, 0]
+    noise = rng.normal(0.0, 0.002, (steps, model.nu)) * span
+
+    def block():
+        mujoco.mj_resetDataKeyframe(model, data, key)
+        ctrl0 = data.ctrl.copy()
+        mujoco.mj_step(model, data, nstep=200)  # warm up
+        t = time.perf_counter()
+        for k in range(steps):
+            data.ctrl[:] = ctrl0 + noise[k]
+            mujoco.mj_step(model, data)
+        return time.perf_counter() - t
+
+    return statistics.median(block() for _ in range(repeats)) / steps
 
 
 def pinnable_cores() -> list[int] | None:

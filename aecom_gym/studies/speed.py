@@ -22,11 +22,11 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 import aecom_gym
 from aecom_gym.studies import speed_against, speed_split
+from aecom_gym.studies.core_drift import raw_mj_step
 from aecom_gym.studies.speed_replay import env_vs_physics
 from aecom_gym.tasks.actions import ACTION_MODES
 
@@ -40,31 +40,6 @@ def _median_time(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
-
-
-def raw_mj_step(steps: int, repeats: int) -> float:
-    """Seconds per mj_step in hover with noisy controls (MuJoCo testspeed's method): from the
-    hover keyframe, warm up, then time ``steps`` steps with small random control noise."""
-    from aecom_gym.model import load_model
-
-    model = load_model()
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(0)
-    key = model.key("hover").id
-    span = model.actuator_ctrlrange[:, 1] - model.actuator_ctrlrange[:, 0]
-    noise = rng.normal(0.0, 0.002, (steps, model.nu)) * span
-
-    def block():
-        mujoco.mj_resetDataKeyframe(model, data, key)
-        ctrl0 = data.ctrl.copy()
-        mujoco.mj_step(model, data, nstep=200)  # warm up
-        t = time.perf_counter()
-        for k in range(steps):
-            data.ctrl[:] = ctrl0 + noise[k]
-            mujoco.mj_step(model, data)
-        return time.perf_counter() - t
-
-    return statistics.median(block() for _ in range(repeats)) / steps
 
 
 def construction_and_reset(repeats: int) -> dict:

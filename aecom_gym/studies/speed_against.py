@@ -161,8 +161,7 @@ def checkout(rev: str, into: Path) -> Path:
 def compare(rev: str, rounds: int, steps: int) -> dict:
     """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
     core, the other commit starting on the second), each a ``pair`` on its core."""
-    from aecom_gym.studies.core_drift import pinnable_cores
-    from aecom_gym.studies.speed import raw_mj_step
+    from aecom_gym.studies.core_drift import pinnable_cores, raw_mj_step
 
     host = [1e6 * raw_mj_step(2000, 5)]  # how loaded the host is, before and after
     cores = pinnable_cores()
@@ -224,7 +223,7 @@ def format_table(m: dict) -> str:
              "per ID), CPU time, one thread each; medians (range), and the median of the "
              "rounds' ratios (a round's ratio: the median of its blocks' ratios to the "
              "other's block of the next turn). The host: a raw `mj_step` of the hovering "
-             "robot (`studies.speed.raw_mj_step`) took {:.1f} us before the rounds and {:.1f} "
+             "robot (`studies.core_drift.raw_mj_step`) took {:.1f} us before the rounds and {:.1f} "
              "us after."
              .format(*m["raw_mj_step_us"]), "",
              f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
