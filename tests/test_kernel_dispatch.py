@@ -1,5 +1,6 @@
 """The kernel-dispatch study: one step's kernel calls, recorded and priced as no-ops."""
 
+import re
 import sys
 
 import numpy as np
@@ -10,8 +11,19 @@ from aecom_gym.studies import kernel_dispatch
 
 
 @pytest.fixture(scope="module")
-def rows():
+def measured():
     return kernel_dispatch.dispatch_cost("AeCoM/hover-bend-v0")
+
+
+@pytest.fixture(scope="module")
+def rows(measured):
+    return measured[0]
+
+
+def test_sets_the_dispatch_against_a_timed_step(measured):
+    rows, step_us = measured
+    # a control step is 20 physics substeps of ~10 us or more: the step outweighs its calls
+    assert np.isfinite(step_us) and step_us > sum(k.dispatch_us for k in rows) > 0
 
 
 def test_records_the_steps_kernel_calls_with_their_arguments(rows):
@@ -48,7 +60,8 @@ def test_table_totals_are_the_rows_sums(rows, capsys):
     kernel_dispatch.main(["AeCoM/circle-trace-v0"])
     out = capsys.readouterr().out
     assert "| envs.sensing.read_worlds | 1 | 30 | 30 |" in out
-    assert np.isfinite(float(out.strip().splitlines()[-1].strip("|").split("|")[4]))
+    assert np.isfinite(float(out.split("| total |")[1].splitlines()[0].split("|")[3]))
+    assert re.search(r"dispatch: [0-9.]+ us of a [0-9]+ us env.step \([0-9.]+%\)", out)
 
 
 def test_no_kernel_dispatched_is_an_error(monkeypatch):

@@ -15,8 +15,9 @@ the calls one step really makes:
     python -m aecom_gym.studies.kernel_dispatch AeCoM/aerial-grasp-v0
 
 prints, per kernel, its calls per step, their arguments and array arguments, and the
-dispatch's us per step, biggest first, with the totals. Times are ``time.perf_counter`` over
-``REPEATS`` calls, the median of ``ROUNDS`` rounds, in one process.
+dispatch's us per step, biggest first, with the totals, then the dispatch's share of an
+``env.step`` timed in the same process. Times are ``time.perf_counter`` over ``REPEATS``
+calls (``STEP_BLOCK`` steps), the median of ``ROUNDS`` rounds.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import aecom_gym  # noqa: F401  (registers the IDs)
 WARM_STEPS = 30  # steps before the recorded one: every kernel on the path has been loaded
 REPEATS = 2000
 ROUNDS = 5
+STEP_BLOCK = 100  # env steps per timed block of the step the dispatch is set against
 
 
 @dataclass(frozen=True)
@@ -49,20 +51,37 @@ class KernelCalls:
     dispatch_us: float  # per step: the calls' dispatch, the kernel's work excluded
 
 
-def dispatch_cost(env_id: str, action_mode: str = "arm") -> list[KernelCalls]:
+def dispatch_cost(env_id: str, action_mode: str = "arm") -> tuple[list[KernelCalls], float]:
     """Each kernel ``env_id``'s step calls from Python, with what dispatching those calls
-    costs (biggest first). Raises ``RuntimeError`` where numba's JIT is off
-    (``NUMBA_DISABLE_JIT=1``: nothing is dispatched)."""
+    costs (biggest first), and the us of one ``env.step`` in the same process (the median of
+    ``ROUNDS`` blocks of ``STEP_BLOCK`` steps under random actions), to set the dispatch
+    against. Raises ``RuntimeError`` where numba's JIT is off (``NUMBA_DISABLE_JIT=1``:
+    nothing is dispatched)."""
     env = gym.make(env_id, action_mode=action_mode)
     env.reset(seed=0)
     for _ in range(WARM_STEPS):
         env.step(env.action_space.sample())
+    step_us = _step_us(env)
     recorded = _record_step(env)
     env.close()
     if not recorded:
         raise RuntimeError("no kernel was dispatched: is numba's JIT disabled?")
-    return sorted((_priced(name, calls, args) for name, (calls, args) in recorded.items()),
+    rows = sorted((_priced(name, calls, args) for name, (calls, args) in recorded.items()),
                   key=lambda k: -k.dispatch_us)
+    return rows, step_us
+
+
+def _step_us(env) -> float:
+    rounds = []
+    for _ in range(ROUNDS):
+        actions = [env.action_space.sample() for _ in range(STEP_BLOCK)]
+        t = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        rounds.append((time.perf_counter() - t) / STEP_BLOCK)
+    return 1e6 * float(np.median(rounds))
 
 
 def _record_step(env) -> dict[str, tuple[int, tuple]]:
@@ -131,7 +150,10 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     print(f"{args.env_id} ({args.action_mode}): one step's kernel calls from Python, timed as "
           f"no-op kernels of the same parameters ({REPEATS} calls, median of {ROUNDS} rounds)\n")
-    print("\n".join(table(dispatch_cost(args.env_id, args.action_mode))))
+    rows, step_us = dispatch_cost(args.env_id, args.action_mode)
+    print("\n".join(table(rows)))
+    total = sum(k.dispatch_us for k in rows)
+    print(f"\ndispatch: {total:.1f} us of a {step_us:.0f} us env.step ({total / step_us:.1%})")
 
 
 if __name__ == "__main__":
