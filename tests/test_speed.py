@@ -261,7 +261,7 @@ def test_against_measures_a_tree_and_tabulates_medians():
 
     # this tree against itself, taking turns in blocks of 10 steps
     outs = speed_against.pair({"this": speed_against.ROOT, "twin": speed_against.ROOT}, "this",
-                              20, None, block=10)
+                              20, "-", block=10)
     run = outs["this"]
     turns = sorted([(t, "this") for t in run["turn_starts"]]
                    + [(t, "twin") for t in outs["twin"]["turn_starts"]])

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -33,6 +32,7 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 import aecom_gym  # noqa: F401  (registers the IDs)
+from aecom_gym.studies.speed import median_time
 
 WARM_STEPS = 30  # steps before the recorded one: every kernel on the path has been loaded
 REPEATS = 2000
@@ -72,16 +72,15 @@ def dispatch_cost(env_id: str, action_mode: str = "arm") -> tuple[list[KernelCal
 
 
 def _step_us(env) -> float:
-    rounds = []
-    for _ in range(ROUNDS):
-        actions = [env.action_space.sample() for _ in range(STEP_BLOCK)]
-        t = time.perf_counter()
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
+    actions = iter([env.action_space.sample() for _ in range(ROUNDS * STEP_BLOCK)])
+
+    def block():
+        for _ in range(STEP_BLOCK):
+            _, _, term, trunc, _ = env.step(next(actions))
             if term or trunc:
                 env.reset()
-        rounds.append((time.perf_counter() - t) / STEP_BLOCK)
-    return 1e6 * float(np.median(rounds))
+
+    return 1e6 * median_time(block, ROUNDS) / STEP_BLOCK
 
 
 def _record_step(env) -> dict[str, tuple[int, tuple]]:
@@ -121,14 +120,14 @@ def _priced(name: str, calls: int, args: tuple) -> KernelCalls:
     exec(f"def noop({params}):\n    return 0", scope)  # noqa: S102  (fixed text, no input)
     noop = numba.njit(scope["noop"])
     noop(*args)  # compiles for these types
-    rounds = []
-    for _ in range(ROUNDS):
-        t = time.perf_counter()
+
+    def repeated():
         for _ in range(REPEATS):
             noop(*args)
-        rounds.append((time.perf_counter() - t) / REPEATS)
+
+    per_call = median_time(repeated, ROUNDS) / REPEATS
     arrays = sum(isinstance(a, np.ndarray) for a in args)
-    return KernelCalls(name, calls, len(args), arrays, 1e6 * float(np.median(rounds)) * calls)
+    return KernelCalls(name, calls, len(args), arrays, 1e6 * per_call * calls)
 
 
 def table(rows: list[KernelCalls]) -> list[str]:

@@ -33,7 +33,8 @@ from aecom_gym.tasks.actions import ACTION_MODES
 BLOCK_BEGIN, BLOCK_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 
 
-def _median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int) -> float:
+    """The median of ``repeats`` wall times of ``fn()`` (s, ``time.perf_counter``)."""
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
@@ -44,10 +45,10 @@ def _median_time(fn, repeats: int) -> float:
 
 def construction_and_reset(repeats: int) -> dict:
     gym.make("AeCoM/hover-bend-v0")  # first make compiles the model once per process
-    make_s = _median_time(lambda: gym.make("AeCoM/hover-bend-v0"), repeats)
+    make_s = median_time(lambda: gym.make("AeCoM/hover-bend-v0"), repeats)
     env = gym.make("AeCoM/hover-bend-v0")
     env.reset(seed=0)
-    reset_s = _median_time(lambda: env.reset(), repeats * 10)
+    reset_s = median_time(lambda: env.reset(), repeats * 10)
     return {"make_ms": 1e3 * make_s, "reset_ms": 1e3 * reset_s}
 
 

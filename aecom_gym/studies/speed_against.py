@@ -77,23 +77,24 @@ env.step(np.zeros(env.action_space.shape, np.float32))
 BLOCK = 30
 
 
-def measure_args(steps: int, turn_in: int, turn_out: int, cpu: int | None = None,
+def measure_args(steps: int, turn_in: int, turn_out: int, cpu: str = "-",
                  block: int = BLOCK) -> list[str]:
     """``speed_against_child``'s command line: steps per ID, steps per block, the vector
     env's ID, this checkout's ``timers.py`` (the untimed naive replay's pause, for either
     tree), the file descriptors it takes and hands over its turn on, this checkout's env IDs,
-    the core it runs on ("-": any)."""
+    the CPU it runs on (as ``core_drift.pins`` gives it; "-": any)."""
     import aecom_gym
 
     return [str(steps), str(block), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py"),
             str(turn_in), str(turn_out), ",".join(aecom_gym.ENV_IDS),
-            "-" if cpu is None else str(cpu)]
+            cpu]
 
 
-def pair(trees: dict[str, Path], first: str, steps: int, cpu: int | None,
+def pair(trees: dict[str, Path], first: str, steps: int, cpu: str,
          block: int = BLOCK) -> dict[str, dict]:
-    """Both trees' measurements (``_MEASURE``) taking turns on one core (``cpu``; None:
-    unpinned), ``first`` starting: each process's output by name."""
+    """Both trees' measurements (``_MEASURE``) taking turns on one CPU (``cpu``, as
+    ``core_drift.pins`` gives it; "-": unpinned), ``first`` starting: each process's output
+    by name."""
     (a, tree_a), (b, tree_b) = sorted(trees.items(), key=lambda kv: kv[0] != first)
     a_in, b_out = os.pipe()  # b hands the turn to a
     b_in, a_out = os.pipe()  # a hands the turn to b
@@ -161,11 +162,10 @@ def checkout(rev: str, into: Path) -> Path:
 def compare(rev: str, rounds: int, steps: int) -> dict:
     """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
     core, the other commit starting on the second), each a ``pair`` on its core."""
-    from aecom_gym.studies.core_drift import pinnable_cores, raw_mj_step
+    from aecom_gym.studies.core_drift import pinnable_cores, pins, raw_mj_step
 
     host = [1e6 * raw_mj_step(2000, 5)]  # how loaded the host is, before and after
-    cores = pinnable_cores()
-    cpus = cores[:2] if cores and len(cores) >= 2 else [None, None]
+    cpus = pins(2, pinnable_cores())
     with tempfile.TemporaryDirectory() as tmp:
         other = checkout(rev, Path(tmp) / "tree")
         try:
@@ -208,7 +208,7 @@ def _ratio(ours: list[dict], theirs: list[dict], key: str, their_key: str | None
            env_id: str | None = None) -> str:
     """The median over rounds of each round's ratio, ours / theirs, with their range: a
     round's ratio is the median over its blocks of each block's over the other's block of the
-    same turn (``key`` of ours, ``their_key`` of theirs: lists of rates per block)."""
+    next turn (``key`` of ours, ``their_key`` of theirs: lists of rates per block)."""
     def blocks(rows, k):
         return [row["ids"][env_id][k] if env_id else row[k] for row in rows]
     r = [statistics.median(a / b for a, b in zip(x, y, strict=True))
