@@ -161,15 +161,10 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
     ``--cost``, on the states of ``steps`` random-action control steps of hover-bend."""
     import time
 
-    from aecom_gym.studies.speed_split import visited_states
+    from aecom_gym.studies.speed_split import random_states
 
-    env = gym.make("AeCoM/hover-bend-v0")
-    model = env.unwrapped.model  # the env's own copy: the variants below may edit it
-    substeps = int(round(env.unwrapped.dt / model.opt.timestep))
-    env.action_space.seed(seed)
-    env.reset(seed=seed)
-    states = visited_states(env, env.action_space.sample, steps)
-    env.close()
+    # the env's own model: the variants below edit it
+    model, substeps, states = random_states("AeCoM/hover-bend-v0", steps, seed)
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
     opt = model.opt
     solved, tolerance = opt.iterations, opt.tolerance

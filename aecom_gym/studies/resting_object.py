@@ -42,15 +42,10 @@ def contact_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, f
     """us per ``mj_step`` with the cube's contacts and with collision detection off, on the
     states of ``steps`` random-action control steps of aerial-grasp (the module docstring), and
     the contacts' share of the step."""
-    from aecom_gym.studies.speed_split import visited_states
+    from aecom_gym.studies.speed_split import random_states
 
-    env = gym.make(ENV_ID)
-    model = env.unwrapped.model  # the env's own copy: the variants below edit its options
-    substeps = int(round(env.unwrapped.dt / model.opt.timestep))
-    env.action_space.seed(seed)
-    env.reset(seed=seed)
-    states = visited_states(env, env.action_space.sample, steps)
-    env.close()
+    # the env's own model: the variants below edit its options
+    model, substeps, states = random_states(ENV_ID, steps, seed)
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
     flags = model.opt.disableflags
     variants = {"with contacts": flags, "collision detection off": flags | _CONTACT_OFF}

@@ -307,6 +307,20 @@ def visited_states(env, act, steps: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return states
 
 
+def random_states(env_id: str, steps: int, seed: int):
+    """``visited_states`` of ``steps`` random-action steps of a new ``env_id`` env from
+    ``seed``: (the env's model, which the replays may edit; substeps per control step; the
+    states)."""
+    env = gym.make(env_id)
+    model = env.unwrapped.model
+    substeps = int(round(env.unwrapped.dt / model.opt.timestep))
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    states = visited_states(env, env.action_space.sample, steps)
+    env.close()
+    return model, substeps, states
+
+
 def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, float]:
     """(s per step of the substeps with the friction bounds the env set, s per step with them
     zeroed), on states the env visits (one world)."""
