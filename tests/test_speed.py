@@ -259,10 +259,12 @@ def test_against_measures_a_tree_and_tabulates_medians():
 
     from aecom_gym.studies import speed_against
 
-    # this tree against itself, taking turns in blocks of 10 steps
+    # this tree against itself, taking turns in blocks of 10 steps; the twin's envs made with a
+    # kwarg (--env-kwargs), this one's with the defaults
     outs = speed_against.pair({"this": speed_against.ROOT, "twin": speed_against.ROOT}, "this",
-                              20, "-", block=10)
+                              20, "-", block=10, kwargs={"twin": {"hole_friction": 0.0}})
     run = outs["this"]
+    assert run["env_kwargs"] == {} and outs["twin"]["env_kwargs"] == {"hole_friction": 0.0}
     turns = sorted([(t, "this") for t in run["turn_starts"]]
                    + [(t, "twin") for t in outs["twin"]["turn_starts"]])
     assert len(turns) == 2 * len(run["turn_starts"]) > 20
@@ -284,7 +286,11 @@ def test_against_measures_a_tree_and_tabulates_medians():
             "runs": {"this": [run, run, run], "abc": [run, run, run]},
             "raw_mj_step_us": (12.25, 19.5)}
     table = speed_against.format_table(fake)
-    assert "took 12.2 us before the rounds and 19.5 us after" in table
+    assert "took 12.2 us before the rounds and 19.5 us after." in table
+    assert "made with" not in table  # no --env-kwargs: nothing to name
+    named = speed_against.format_table({**fake, "env_kwargs": {"hole_friction": 0.0}})
+    assert ("This checkout's envs are made with `hole_friction=0.0` (first use aside); `abc`'s "
+            "with its defaults.") in named
     hover = run["ids"]["AeCoM/hover-bend-v0"]["steps_per_s"]
     assert f"| AeCoM/hover-bend-v0, steps/s | {hover:,.0f}" in table
     assert "| 1.00x (1.00-1.00) |" in table
@@ -304,6 +310,19 @@ def test_against_measures_a_tree_and_tabulates_medians():
     assert (f"its MuJoCo stepping alone, world-steps/s (against the other's whole vector env) | "
             f"{physics:,.0f} | {run['vector']:,.0f} | {ceiling:.2f}x "
             f"({ceiling:.2f}-{ceiling:.2f}) |") in table
+
+
+def test_env_kwargs_need_against_and_must_be_valid(capsys):
+    from aecom_gym.studies import speed
+
+    for argv, message in ((["--env-kwargs", "hole_friction=0"], "--env-kwargs needs --against"),
+                          (["--against", "HEAD", "--env-kwargs", "hole_friction=-1"],
+                           "hole_friction must be a finite number >= 0"),
+                          (["--against", "HEAD", "--env-kwargs", "no_such_kwarg=1"],
+                           "unexpected keyword argument 'no_such_kwarg'")):
+        with pytest.raises(SystemExit):
+            speed.main(argv)
+        assert message in capsys.readouterr().err
 
 
 def test_against_an_unknown_revision_says_so():

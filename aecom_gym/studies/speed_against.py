@@ -3,6 +3,7 @@
 
     python -m aecom_gym.bench --against 26aa9ca             # 5 rounds
     python -m aecom_gym.bench --against 26aa9ca --rounds 7 --steps 300
+    python -m aecom_gym.bench --against 26aa9ca --env-kwargs hole_friction=0   # what-if
 
 The other commit is checked out into a temporary git worktree (so this must run from a git
 checkout) and imported from there, with the same Python and packages as this checkout. A round
@@ -40,6 +41,9 @@ them, measured one process at a time.
   the other commit's whole vector-env world-step, block by block: the speed the vector env
   would reach with no Python at all. Below 1.0, no change outside MuJoCo's stepping can bring
   the vector env to the other's speed.
+- **env kwargs** (``--env-kwargs``): this checkout's envs, single and vector, are made with
+  them, the other commit's with its defaults (it may not know them): the price of an option,
+  such as ``hole_friction=0``, against the other commit. The table's heading names them.
 - **first use**: a new process's ``import aecom_gym``, ``gym.make``, ``reset`` and one
   ``step``, with an empty numba cache (cold: compiles every kernel) and again with the cache
   it wrote (warm: what every later process pays).
@@ -78,31 +82,32 @@ BLOCK = 30
 
 
 def measure_args(steps: int, turn_in: int, turn_out: int, cpu: str = "-",
-                 block: int = BLOCK) -> list[str]:
+                 block: int = BLOCK, kwargs: dict | None = None) -> list[str]:
     """``speed_against_child``'s command line: steps per ID, steps per block, the vector
     env's ID, this checkout's ``timers.py`` (the untimed naive replay's pause, for either
     tree), the file descriptors it takes and hands over its turn on, this checkout's env IDs,
-    the CPU it runs on (as ``core_drift.pins`` gives it; "-": any)."""
+    the CPU it runs on (as ``core_drift.pins`` gives it; "-": any), the env kwargs (JSON)."""
     import aecom_gym
 
     return [str(steps), str(block), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py"),
             str(turn_in), str(turn_out), ",".join(aecom_gym.ENV_IDS),
-            cpu]
+            cpu, json.dumps(kwargs or {})]
 
 
 def pair(trees: dict[str, Path], first: str, steps: int, cpu: str,
-         block: int = BLOCK) -> dict[str, dict]:
+         block: int = BLOCK, kwargs: dict[str, dict] | None = None) -> dict[str, dict]:
     """Both trees' measurements (``_MEASURE``) taking turns on one CPU (``cpu``, as
-    ``core_drift.pins`` gives it; "-": unpinned), ``first`` starting: each process's output
-    by name."""
+    ``core_drift.pins`` gives it; "-": unpinned), ``first`` starting, each tree's envs made
+    with its ``kwargs`` entry (none: defaults): each process's output by name."""
     (a, tree_a), (b, tree_b) = sorted(trees.items(), key=lambda kv: kv[0] != first)
+    kw = kwargs or {}
     a_in, b_out = os.pipe()  # b hands the turn to a
     b_in, a_out = os.pipe()  # a hands the turn to b
     os.write(b_out, b".")  # a starts
-    procs = {a: _start(_MEASURE, tree_a, measure_args(steps, a_in, a_out, cpu, block),
-                       (a_in, a_out)),
-             b: _start(_MEASURE, tree_b, measure_args(steps, b_in, b_out, cpu, block),
-                       (b_in, b_out))}
+    procs = {a: _start(_MEASURE, tree_a,
+                       measure_args(steps, a_in, a_out, cpu, block, kw.get(a)), (a_in, a_out)),
+             b: _start(_MEASURE, tree_b,
+                       measure_args(steps, b_in, b_out, cpu, block, kw.get(b)), (b_in, b_out))}
     for fd in (a_in, b_out, b_in, a_out):  # the children's own: EOF when one of them exits
         os.close(fd)
     outs = {name: _finish(proc, trees[name]) for name, proc in procs.items()}
@@ -159,9 +164,10 @@ def checkout(rev: str, into: Path) -> Path:
     return into
 
 
-def compare(rev: str, rounds: int, steps: int) -> dict:
-    """Figures of this checkout and of ``rev`` over ``rounds`` rounds, two at a time (one per
-    core, the other commit starting on the second), each a ``pair`` on its core."""
+def compare(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None) -> dict:
+    """Figures of this checkout (its envs made with ``env_kwargs``) and of ``rev`` (its
+    defaults) over ``rounds`` rounds, two at a time (one per core, the other commit starting
+    on the second), each a ``pair`` on its core."""
     from aecom_gym.studies.core_drift import pinnable_cores, pins, raw_mj_step
 
     host = [1e6 * raw_mj_step(2000, 5)]  # how loaded the host is, before and after
@@ -175,7 +181,8 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
                 n = min(2, rounds - r)
                 with ThreadPoolExecutor(n) as pool:
                     done = list(pool.map(
-                        lambda k: pair(trees, ("this", rev)[k], steps, cpus[k]),
+                        lambda k: pair(trees, ("this", rev)[k], steps, cpus[k],
+                                       kwargs={"this": env_kwargs}),
                         range(n)))
                 for outs in done:
                     for name in trees:
@@ -187,7 +194,7 @@ def compare(rev: str, rounds: int, steps: int) -> dict:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(other)], capture_output=True)
     return {"rev": rev, "rounds": rounds, "steps": steps, "runs": runs, "first_use": starts,
-            "raw_mj_step_us": tuple(host)}
+            "raw_mj_step_us": tuple(host), "env_kwargs": dict(env_kwargs or {})}
 
 
 def _values(rows: list[dict], *keys: str) -> list[float]:
@@ -224,8 +231,8 @@ def format_table(m: dict) -> str:
              "rounds' ratios (a round's ratio: the median of its blocks' ratios to the "
              "other's block of the next turn). The host: a raw `mj_step` of the hovering "
              "robot (`studies.core_drift.raw_mj_step`) took {:.1f} us before the rounds and {:.1f} "
-             "us after."
-             .format(*m["raw_mj_step_us"]), "",
+             "us after.{}"
+             .format(*m["raw_mj_step_us"], _kwargs_note(m.get("env_kwargs"), rev)), "",
              f"| figure | this checkout | {rev} | ratio |", "|---|---|---|---|"]
     for env_id in runs["this"][0]["ids"]:
         ours, theirs = (_median(runs[k], "ids", env_id, "steps_per_s") for k in ("this", rev))
@@ -263,5 +270,13 @@ def format_table(m: dict) -> str:
     return "\n".join(lines)
 
 
-def main(rev: str, rounds: int, steps: int) -> None:
-    print(format_table(compare(rev, rounds, steps)))
+def _kwargs_note(kwargs: dict | None, rev: str) -> str:
+    if not kwargs:
+        return ""
+    given = ", ".join(f"`{k}={v!r}`" for k, v in kwargs.items())
+    return (f" This checkout's envs are made with {given} (first use aside); `{rev}`'s with its "
+            "defaults.")
+
+
+def main(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None) -> None:
+    print(format_table(compare(rev, rounds, steps, env_kwargs)))

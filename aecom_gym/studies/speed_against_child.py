@@ -7,11 +7,12 @@ timers (``aecom_gym/envs/timers.py``), which another commit may lack, is loaded 
 
 Command line (``speed_against.measure_args``): steps per ID, steps per block, the vector env's
 ID, the path of ``timers.py``, the pipe ends it takes and hands over its turns on, the env IDs
-(this checkout's, so both processes run the same turns), the core to run on ("-": any). It
+(this checkout's, so both processes run the same turns), the core to run on ("-": any), the
+env kwargs as JSON (this checkout's ``--env-kwargs``; ``{}`` for the other commit). It
 prints one JSON line: per ID the blocks' steps/s, their median, ``env.step`` over the naive
 and the untimed naive physics and the share of exact replays; the vector env's blocks of
 world-steps/s, their median, and the same of its MuJoCo stepping alone (None in a tree without
-the physics backend it wraps); and the monotonic time of each turn's start.
+the physics backend it wraps); the monotonic time of each turn's start; the env kwargs.
 """
 
 from __future__ import annotations
@@ -58,10 +59,12 @@ def act(env, rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
 
 
-def single(env_id: str, steps: int, block: int, turn: Turns, timers) -> dict:
-    """One ID's blocks of free steps/s, taking turns, then its ratios to naive physics."""
+def single(env_id: str, steps: int, block: int, turn: Turns, timers,
+           kwargs: dict | None = None) -> dict:
+    """One ID's blocks of free steps/s, taking turns, then its ratios to naive physics; the
+    env made with ``kwargs``."""
     with turn:
-        env = gym.make(env_id)
+        env = gym.make(env_id, **(kwargs or {}))
         rng = np.random.default_rng(0)
         env.reset(seed=0)
         for _ in range(WARM_STEPS):
@@ -155,13 +158,14 @@ def physics_clock(envs) -> list[float] | None:
     return spent
 
 
-def vector(env_id: str, steps: int, block: int, turn: Turns,
-           n_envs: int = 8) -> tuple[list[float], list[float] | None]:
+def vector(env_id: str, steps: int, block: int, turn: Turns, n_envs: int = 8,
+           kwargs: dict | None = None) -> tuple[list[float], list[float] | None]:
     """The ``n_envs``-world vector env's blocks of world-steps/s, and of its MuJoCo stepping
-    alone (None where the tree has no backend to time)."""
+    alone (None where the tree has no backend to time); the env made with ``kwargs``."""
     vblock = max(block // n_envs, 1)
     with turn:
-        envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point")
+        envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
+                            **(kwargs or {}))
         rng = np.random.default_rng(0)
         envs.reset(seed=0)
         shape = envs.action_space.shape
@@ -190,18 +194,18 @@ def _timers(path: str):
 
 
 def main(argv: list[str]) -> None:
-    steps, block, vector_id, timers_path, turn_in, turn_out, env_ids, cpu = argv
-    steps, block = int(steps), int(block)
+    steps, block, vector_id, timers_path, turn_in, turn_out, env_ids, cpu, kwargs = argv
+    steps, block, kwargs = int(steps), int(block), json.loads(kwargs)
     if cpu != "-" and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {int(cpu)})  # the core both processes take turns on
     timers = _timers(timers_path)
     turn = Turns(int(turn_in), int(turn_out))
-    ids = {i: single(i, steps, block, turn, timers) for i in env_ids.split(",")}
-    rates, physics = vector(vector_id, steps, block, turn)
+    ids = {i: single(i, steps, block, turn, timers, kwargs) for i in env_ids.split(",")}
+    rates, physics = vector(vector_id, steps, block, turn, kwargs=kwargs)
     print(json.dumps({"ids": ids, "vector_blocks": rates, "vector": float(np.median(rates)),
                       "vector_physics_blocks": physics,
                       "vector_physics": None if physics is None else float(np.median(physics)),
-                      "turn_starts": turn.starts}))
+                      "turn_starts": turn.starts, "env_kwargs": kwargs}))
 
 
 if __name__ == "__main__":
