@@ -86,12 +86,13 @@ def measure_args(steps: int, turn_in: int, turn_out: int, cpu: str = "-",
     """``speed_against_child``'s command line: steps per ID, steps per block, the vector
     env's ID, this checkout's ``timers.py`` (the untimed naive replay's pause, for either
     tree), the file descriptors it takes and hands over its turn on, this checkout's env IDs,
-    the CPU it runs on (as ``core_drift.pins`` gives it; "-": any), the env kwargs (JSON)."""
+    the CPU it runs on (as ``core_drift.pins`` gives it; "-": any), the env kwargs (a Python
+    literal, as ``--env-kwargs`` parses them: a tuple stays a tuple)."""
     import aecom_gym
 
     return [str(steps), str(block), VECTOR_ID, str(ROOT / "aecom_gym" / "envs" / "timers.py"),
             str(turn_in), str(turn_out), ",".join(aecom_gym.ENV_IDS),
-            cpu, json.dumps(kwargs or {})]
+            cpu, repr(kwargs or {})]
 
 
 def pair(trees: dict[str, Path], first: str, steps: int, cpu: str,

@@ -8,15 +8,17 @@ timers (``aecom_gym/envs/timers.py``), which another commit may lack, is loaded 
 Command line (``speed_against.measure_args``): steps per ID, steps per block, the vector env's
 ID, the path of ``timers.py``, the pipe ends it takes and hands over its turns on, the env IDs
 (this checkout's, so both processes run the same turns), the core to run on ("-": any), the
-env kwargs as JSON (this checkout's ``--env-kwargs``; ``{}`` for the other commit). It
-prints one JSON line: per ID the blocks' steps/s, their median, ``env.step`` over the naive
-and the untimed naive physics and the share of exact replays; the vector env's blocks of
-world-steps/s, their median, and the same of its MuJoCo stepping alone (None in a tree without
-the physics backend it wraps); the monotonic time of each turn's start; the env kwargs.
+env kwargs as a Python literal (this checkout's ``--env-kwargs``; ``{}`` for the other
+commit). It prints one JSON line: per ID the blocks' steps/s, their median, ``env.step`` over
+the naive and the untimed naive physics and the share of exact replays; the vector env's
+blocks of world-steps/s, their median, and the same of its MuJoCo stepping alone (None in a
+tree without the physics backend it wraps); the monotonic time of each turn's start; the env
+kwargs.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import importlib.util
 import json
@@ -195,7 +197,7 @@ def _timers(path: str):
 
 def main(argv: list[str]) -> None:
     steps, block, vector_id, timers_path, turn_in, turn_out, env_ids, cpu, kwargs = argv
-    steps, block, kwargs = int(steps), int(block), json.loads(kwargs)
+    steps, block, kwargs = int(steps), int(block), ast.literal_eval(kwargs)
     if cpu != "-" and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {int(cpu)})  # the core both processes take turns on
     timers = _timers(timers_path)
