@@ -227,8 +227,8 @@ def test_physics_in_env_counts_only_replays_that_end_in_the_envs_state(monkeypat
     measure says so instead of timing it."""
     from aecom_gym.studies import speed_split
 
-    replayed = speed_split._replayed
-    monkeypatch.setattr(speed_split, "_replayed",
+    replayed = speed_split.replayed
+    monkeypatch.setattr(speed_split, "replayed",
                         lambda m, d, s, b, n: replayed(m, d, s, b, n - 1))
     with pytest.raises(RuntimeError, match="0 of 3 replays ended in the env's state"):
         speed_split.physics_in_env("AeCoM/hover-bend-v0", steps=3)

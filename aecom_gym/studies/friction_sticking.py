@@ -161,11 +161,10 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
     ``--cost``, on the states of ``steps`` random-action control steps of hover-bend."""
     import time
 
-    from aecom_gym.studies.speed_split import random_states
+    from aecom_gym.studies.speed_split import random_states, replayed
 
     # the env's own model: the variants below edit it
     model, substeps, states = random_states("AeCoM/hover-bend-v0", steps, seed)
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
     opt = model.opt
     solved, tolerance = opt.iterations, opt.tolerance
     # (hole rows on, iteration cap, Newton tolerance)
@@ -182,11 +181,8 @@ def solver_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, tu
             opt.iterations, opt.tolerance = cap, tol
             elapsed = 0.0
             for state, bounds in states:
-                mujoco.mj_setState(model, data, state, kind)
-                model.tendon_frictionloss[:] = bounds if rows else 0.0
-                start = time.process_time()
-                mujoco.mj_step(model, data, nstep=substeps)
-                elapsed += time.process_time() - start
+                elapsed += replayed(model, data, state, bounds if rows else 0.0, substeps,
+                                    time.process_time)
                 iterations[name].append(int(data.solver_niter[0]))
             times[name].append(elapsed / (substeps * len(states)))
     return {k: (1e6 * float(np.median(times[k])), float(np.mean(iterations[k])))

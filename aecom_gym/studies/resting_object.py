@@ -42,11 +42,10 @@ def contact_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, f
     """us per ``mj_step`` with the cube's contacts and with collision detection off, on the
     states of ``steps`` random-action control steps of aerial-grasp (the module docstring), and
     the contacts' share of the step."""
-    from aecom_gym.studies.speed_split import random_states
+    from aecom_gym.studies.speed_split import random_states, replayed
 
     # the env's own model: the variants below edit its options
     model, substeps, states = random_states(ENV_ID, steps, seed)
-    kind = mujoco.mjtState.mjSTATE_INTEGRATION
     flags = model.opt.disableflags
     variants = {"with contacts": flags, "collision detection off": flags | _CONTACT_OFF}
     data = mujoco.MjData(model)
@@ -57,11 +56,7 @@ def contact_cost(steps: int = 60, blocks: int = 7, seed: int = 0) -> dict[str, f
                 model.opt.disableflags = variant
                 elapsed = 0.0
                 for state, bounds in states:
-                    mujoco.mj_setState(model, data, state, kind)
-                    model.tendon_frictionloss[:] = bounds
-                    start = time.process_time()
-                    mujoco.mj_step(model, data, nstep=substeps)
-                    elapsed += time.process_time() - start
+                    elapsed += replayed(model, data, state, bounds, substeps, time.process_time)
                 times[name].append(elapsed / (substeps * len(states)))
     finally:
         model.opt.disableflags = flags

@@ -43,6 +43,10 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+# free env steps between replays, as --against runs them: a replay between two timed steps
+# would slow the env
+from aecom_gym.studies.speed_against import BLOCK
+
 PARTS = ("physics", "friction rows", "friction bounds", "sensing", "flight control", "task",
          "plant checks", "rest")
 
@@ -154,7 +158,6 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
     return out
 
 
-BLOCK = 30  # free env steps between replays: a replay between two timed steps slows the env
 
 
 def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[float, float]:
@@ -207,7 +210,7 @@ def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[f
         saved = m.tendon_frictionloss.copy(), m.wrap_prm.copy()
         for start, final, (bounds, wrap), ours in record[warm:]:
             m.wrap_prm[:] = wrap
-            naive = _replayed(m, scratch, start, bounds, n)
+            naive = replayed(m, scratch, start, bounds, n)
             mujoco.mj_getState(m, scratch, end, kind)
             if np.array_equal(end, final) and counted < steps:
                 in_env, replay, counted = in_env + ours, replay + naive, counted + 1
@@ -220,15 +223,16 @@ def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[f
     return 1e6 * in_env / steps, 1e6 * replay / steps
 
 
-def _replayed(model: mujoco.MjModel, scratch: mujoco.MjData, state: np.ndarray,
-              bounds: np.ndarray, nstep: int) -> float:
+def replayed(model: mujoco.MjModel, scratch: mujoco.MjData, state: np.ndarray,
+             bounds: np.ndarray | float, nstep: int, clock=time.perf_counter) -> float:
     """Seconds of ``mj_step(nstep)`` from the ``mjSTATE_INTEGRATION`` ``state`` on ``scratch``,
-    with the hole-friction ``bounds`` in the model (left there)."""
+    with the hole-friction ``bounds`` in the model (left there), timed by ``clock`` (wall time;
+    ``time.process_time`` for CPU time)."""
     mujoco.mj_setState(model, scratch, state, mujoco.mjtState.mjSTATE_INTEGRATION)
     model.tendon_frictionloss[:] = bounds
-    t = time.perf_counter()
+    t = clock()
     mujoco.mj_step(model, scratch, nstep=nstep)
-    return time.perf_counter() - t
+    return clock() - t
 
 
 def timer_cost(env_id: str, steps: int, rounds: int = 5,
@@ -236,7 +240,7 @@ def timer_cost(env_id: str, steps: int, rounds: int = 5,
     """(us per ``mj_step`` with MuJoCo's profiling timers on, us with them paused as the env's
     physics step pauses them): one control step of ``mj_step(nstep=substeps)`` replayed from
     each of ``steps`` states the env visits under random actions, in ``rounds`` interleaved
-    rounds (``_replayed``'s times, medians), each state with the friction bounds its step set
+    rounds (``replayed``'s times, medians), each state with the friction bounds its step set
     (the hole tendons' coefficients stay the last step's)."""
     from aecom_gym.envs.timers import PAUSE
 
@@ -253,7 +257,7 @@ def timer_cost(env_id: str, steps: int, rounds: int = 5,
         spent = 0.0
         for s, bounds in states:
             with PAUSE if paused else nullcontext():
-                spent += _replayed(m, scratch, s, bounds, n)
+                spent += replayed(m, scratch, s, bounds, n)
         return 1e6 * spent / (len(states) * n)
 
     times = [(block(False), block(True)) for _ in range(rounds)]
@@ -331,7 +335,7 @@ def _friction_rows(env, rng: np.random.Generator, steps: int) -> tuple[float, fl
     saved = m.tendon_frictionloss.copy()
     for s, loss in states:
         for i, bounds in enumerate((loss, np.zeros_like(loss))):
-            times[i] += _replayed(m, scratch, s, bounds, u.frame_skip)
+            times[i] += replayed(m, scratch, s, bounds, u.frame_skip)
     m.tendon_frictionloss[:] = saved
     return times[0] / steps, times[1] / steps
 
