@@ -57,7 +57,7 @@ def test_default_sensors_see_the_object_noisy_and_one_step_late():
         # the observation's sample is the last step's position; the link holds this one's
         assert np.array_equal(st.object_samples[0, 0], previous)
         assert np.array_equal(st.object_samples[0, 1], u.object_position())
-        seen = st.object_samples[0, 0] + st.object_noise[0]
+        seen = st.object_samples[0, 0] + st.object_noise[0] * u.task.object_noise_std
         height = obs[layout["object_height"]][0]
         assert height == pytest.approx(seen[2] - 0.515, abs=1e-6)
         errors.append(seen - previous)
@@ -77,7 +77,7 @@ def test_the_motion_capture_link_delays_and_adds_the_drawn_noise():
     seen = []
     for p in path:
         task.update(np.zeros(2), rngs)
-        seen.append(task.measured_object(SimpleNamespace(object_position=p)))
+        seen.append(_measured_object(task, p))
     seen = np.array(seen)
     truth = np.array(path)
     # one step late: the k-th reading is the (k-1)-th position plus the noise
@@ -93,8 +93,16 @@ def test_the_motion_capture_link_delays_and_adds_the_drawn_noise():
     before = rngs[0].bit_generator.state
     exact.update(np.zeros(2), rngs)
     assert rngs[0].bit_generator.state == before  # no noise: no draw
-    assert np.array_equal(exact.measured_object(SimpleNamespace(object_position=path[5])),
-                          path[5])
+    assert np.array_equal(_measured_object(exact, path[5]), path[5])
+
+
+def _measured_object(task: AerialGraspTask, position: np.ndarray) -> np.ndarray:
+    """(N, 3) m, the object as ``task``'s observation sees it (its object error with the tip
+    estimate at the origin) while it truly is at ``position`` (N, 3)."""
+    n = len(position)
+    view = SimpleNamespace(object_position=position, finger_command=np.zeros(n),
+                           estimate=SimpleNamespace(tip_world_imu_pcc=np.zeros((n, 3))))
+    return task.observation(view)[:, :3]
 
 
 def test_bad_motion_capture_settings_are_refused():

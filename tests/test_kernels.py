@@ -166,12 +166,14 @@ def test_clip_finite_clips_in_place_and_flags_nan_and_inf():
 def test_shape_offset_bounds_speed_and_acceleration():
     from aecom_gym.tasks import setpoint as sp
     dt = 0.02
-    command = np.array([[0.3, -0.3, 0.0], [0.01, 0.0, 0.0]])
+    # set-point channels first, then others the kernel must not read; 0.5 m at |a| = 1
+    action = np.array([[0.6, -0.6, 0.0, 9.0], [0.02, 0.0, 0.0, -9.0]])
+    command = 0.5 * action[:, :3]
     offset, rate = np.zeros((2, 3)), np.zeros((2, 3))
     rates = []
     for _ in range(200):
         before = rate.copy()
-        sp.shape_offset(command, offset, rate, dt)
+        sp.shape_offset(action, 0.5, offset, rate, dt)
         assert np.all(np.abs(rate - before) <= sp.SETPOINT_ACCEL * dt + 1e-15)
         rates.append(rate.copy())
     rates = np.array(rates)

@@ -97,3 +97,23 @@ def test_state_columns_are_taken_by_name():
     ids = gym.make("AeCoM/hover-bend-v0").unwrapped.robot.ids
     assert (ids.root_position, ids.root_quat) == (slice(0, 3), slice(3, 7))
     assert (ids.root_velocity, ids.root_rates) == (slice(0, 3), slice(3, 6))
+
+
+def test_a_task_that_ends_its_episode_terminates_the_step():
+    """A task's own ``terminated`` ends the episode alongside the plant's crash checks; the
+    base task never ends one."""
+    from aecom_gym.tasks.hover_bend import HoverBendTask
+
+    class Timed(HoverBendTask):
+        def terminated(self, view):
+            return view.time >= 0.1 - 1e-9  # s: after the fifth 20 ms step
+
+    env = AecomEnv(Timed())
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(env.action_space.shape))[2] for _ in range(5)]
+    assert ends == [False, False, False, False, True]
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(env.action_space.shape))
+    plain = gym.make("AeCoM/hover-bend-v0")
+    plain.reset(seed=0)
+    assert not any(plain.step(np.zeros(plain.action_space.shape))[2] for _ in range(10))

@@ -58,8 +58,10 @@ _FLIGHT = columns(FLIGHT_INPUTS)
 # the sensor model writes its flight readings into the controller's inputs: the same columns
 assert list(FLIGHT_OUT.values()) == [_FLIGHT[k] for k in ("position", "velocity", "quaternion",
                                                            "angular_velocity")]
-_POSITION_REF, _VELOCITY_REF = _FLIGHT["position_ref"], _FLIGHT["velocity_ref"]
-_ACCELERATION_AND_YAW = slice(_FLIGHT["acceleration_ref"].start, _FLIGHT["yaw_ref"].stop)
+# the references follow the readings, position, velocity, then acceleration and yaw (held 0)
+_REFERENCES = _FLIGHT["position_ref"].start
+assert [_FLIGHT[k] for k in ("position_ref", "velocity_ref", "acceleration_ref", "yaw_ref")] \
+    == [slice(_REFERENCES + a, _REFERENCES + b) for a, b in ((0, 3), (3, 6), (6, 9), (9, 10))]
 #: the sensors the sensor model reads, by name (gathered with one index per step)
 SIGNAL_SENSORS = ("imu_tip_quat", "imu_body_quat", "imu_body_gyro", "imu_tip_accel")
 TILT_LIMIT = np.deg2rad(60.0)  # rad: past this the UAV is lost
@@ -326,9 +328,7 @@ class SimPlant:
             ph.qpos[:, ids.root_quat], ph.qvel[:, ids.root_rates], self._tick, out=buf)
         if body_rates is not None:
             return flight.rates_to_thrusts(*body_rates, rates)
-        buf[:, _POSITION_REF] = setpoint
-        buf[:, _VELOCITY_REF] = reference_velocity
-        buf[:, _ACCELERATION_AND_YAW] = 0.0
+        _references(buf, _REFERENCES, setpoint, reference_velocity)
         return flight.tick_filled(tick)
 
     # ----------------------------------------------------------------- readings
@@ -468,3 +468,16 @@ def _ratio(a: float, b: float, name_a: str, name_b: str) -> int:
     if n < 1 or abs(n * b - a) > 1e-9 * max(a, 1.0):
         raise ValueError(f"{name_a} ({a}) must be a whole multiple of the {name_b} ({b})")
     return n
+
+
+@kernel
+def _references(buf, start, setpoint, velocity):
+    """The flight controller's references into ``buf`` (N, >= start + 10) from column
+    ``start``: the ``setpoint`` (N, 3) m, the reference ``velocity`` (N, 3) m/s, then zero
+    acceleration and yaw."""
+    for n in range(buf.shape[0]):
+        for i in range(3):
+            buf[n, start + i] = setpoint[n, i]
+            buf[n, start + 3 + i] = velocity[n, i]
+        for i in range(6, 10):
+            buf[n, start + i] = 0.0

@@ -46,9 +46,12 @@ class SceneIds:
         self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
         self.finger_qpos = int(model.joint("finger_left").qposadr[0])
         s = ids.sensor
-        self.finger_contacts = (np.array([s["finger_left_on_object"].start,
-                                          s["finger_right_on_object"].start])
-                                if "finger_left_on_object" in s else None)
+        self.finger_contacts = None  # the two sensors' columns of sensordata
+        if "finger_left_on_object" in s:
+            left, right = s["finger_left_on_object"].start, s["finger_right_on_object"].start
+            # adjacent columns read as a slice, a view: no fancy-indexing copy each step
+            self.finger_contacts = (slice(left, left + 2) if right == left + 1
+                                    else np.array([left, right]))
         # the limited hinges and slides, with their ranges widened by DIVERGED_MARGIN of the
         # width on each side: MuJoCo's soft limits yield by far less, so a joint beyond this
         # is physics that is blowing up while still finite

@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from aecom_gym.envs.view import SimView
+from aecom_gym.tasks.base import Task
 
 
 class WorldSteps:
@@ -119,8 +120,10 @@ class WorldSteps:
         obs = episode.observation(readings, view)
         terms = episode.reward_terms(view, plant.uav_position())
         reward = sum(terms.values())
-        terminated = (plant.crashed(episode.state.tension, episode.state.setpoint)
-                      | self.task.terminated(view) | diverged)
+        terminated = plant.crashed(episode.state.tension, episode.state.setpoint)  # fresh
+        terminated |= diverged
+        if type(self.task).terminated is not Task.terminated:  # the base task never ends one
+            terminated |= self.task.terminated(view)
         return obs, reward, terminated, self._info(view, terms, diverged), terms
 
     # ----------------------------------------------------------------- per-world state

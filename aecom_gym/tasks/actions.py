@@ -22,6 +22,7 @@ Every map takes one action ``(dim,)`` or a batch of worlds' actions ``(N, dim)``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -51,13 +52,26 @@ class ActionMap:
     rate_limit: tuple[float, float, float] = (4.0, 4.0, 2.0)
     gripper_range: np.ndarray | None = None
 
-    @property
+    # the derived constants are cached (each step reads them; the map is frozen)
+    @cached_property
     def leading(self) -> int:
         return LEADING[self.mode]
 
-    @property
+    @cached_property
     def dim(self) -> int:
         return self.leading + 4 + (0 if self.gripper_range is None else 1)
+
+    @cached_property
+    def _spool_affine(self) -> tuple[float, float]:
+        """(low end, half span) m of the spool range, as floats."""
+        lo, hi = self.spool_range
+        return float(lo), float(0.5 * (hi - lo))
+
+    @cached_property
+    def _gripper_affine(self) -> tuple[float, float]:
+        """(closed, half span) m of the finger opening, as floats."""
+        lo, hi = self.gripper_range
+        return float(lo), float(0.5 * (hi - lo))
 
     @property
     def tendon_slice(self) -> slice:
@@ -66,9 +80,8 @@ class ActionMap:
     def spool_goals(self, a: np.ndarray) -> np.ndarray:
         """Tendon channels of actions (N, dim) -> servo goals (N, 4) as take-up length (m), a
         fresh array."""
-        lo, hi = self.spool_range
         out = np.empty((a.shape[0], 4))
-        _affine(a, self.leading, float(lo), float(0.5 * (hi - lo)), out)
+        _affine(a, self.leading, *self._spool_affine, out)
         return out
 
     def tendon_action(self, take_up: np.ndarray) -> np.ndarray:
@@ -78,19 +91,15 @@ class ActionMap:
 
     def gripper_opening(self, a: np.ndarray) -> np.ndarray:
         """Gripper channel of actions (N, dim) -> finger openings (N,) m, a fresh array."""
-        lo, hi = self.gripper_range
         out = np.empty((a.shape[0], 1))
         # (a + 1) 0.5 (hi - lo) rounds as (a + 1) (0.5 (hi - lo)): halving is exact
-        _affine(a, a.shape[1] - 1, float(lo), float(0.5 * (hi - lo)), out)
+        _affine(a, a.shape[1] - 1, *self._gripper_affine, out)
         return out[:, 0]
 
     def gripper_channel(self, opening) -> np.ndarray:
         """Inverse of ``gripper_opening``: finger opening (m) -> gripper channel."""
         lo, hi = self.gripper_range
         return 2 * (np.asarray(opening) - lo) / (hi - lo) - 1
-
-    def setpoint_offset(self, a: np.ndarray) -> np.ndarray:
-        return self.setpoint_range * a[..., :3]
 
     def rotor_thrusts(self, a: np.ndarray) -> np.ndarray:
         return (a[..., :4] + 1.0) * (0.5 * self.max_thrust)

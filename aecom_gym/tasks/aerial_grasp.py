@@ -67,7 +67,8 @@ class GraspState(WorldBatch):
     object_xy: np.ndarray = per_world(2)  # m, where the table and object stand this episode
     held_time: np.ndarray = per_world()  # s, lifted and grasped without a break
     succeeded: np.ndarray = per_world(dtype=bool)
-    # the object's motion capture: samples in flight (oldest first) and this step's noise draw
+    # the object's motion capture: samples in flight (oldest first) and this step's standard
+    # normal draw (the observation scales it by the noise's magnitude)
     object_samples: np.ndarray = per_world("latency_slots", 3)
     object_noise: np.ndarray = per_world(3)
 
@@ -145,16 +146,7 @@ class AerialGraspTask(Task):
             noise = self.state.object_noise
             for w in range(len(rngs)) if only is None else (only,):
                 rngs[w].standard_normal(out=noise[w])
-                noise[w] *= self.object_noise_std
         return None
-
-    def measured_object(self, view) -> np.ndarray:
-        """(N, 3) m, the object's motion capture: ``object_latency_steps`` steps old, noisy.
-        Call once per observation (it advances the link)."""
-        out = np.empty((self.ctx.num_worlds, 3))
-        _motion_capture(self.state.object_samples, view.object_position,
-                        self.state.object_noise, out)
-        return out
 
     def place(self, w, model, data) -> None:
         xy = self.state.object_xy[w]
@@ -165,10 +157,14 @@ class AerialGraspTask(Task):
         data.ctrl[gripper.id] = gripper.ctrlrange[1]  # open
 
     def observation(self, view) -> np.ndarray:
-        obj = self.measured_object(view)
-        # the fingers as the robot reports them, commanded (the reward reads the true opening)
+        """The object as motion capture sees it (``object_latency_steps`` steps old, noisy;
+        each call advances the link), the fingers as the robot reports them: commanded (the
+        reward reads the true opening)."""
+        st = self.state
         out = np.empty((self.ctx.num_worlds, 5))
-        _observation(obj, view.estimate.tip_world_imu_pcc, view.finger_command, out)
+        _observation(st.object_samples, view.object_position, st.object_noise,
+                     self.object_noise_std, view.estimate.tip_world_imu_pcc,
+                     view.finger_command, out)
         return out
 
     def reward(self, view) -> dict[str, np.ndarray]:
@@ -269,23 +265,19 @@ def _grasp_of(contacts, obj, n):
 
 
 @kernel
-def _motion_capture(samples, position, noise, out):
-    """Push each world's object ``position`` (N, 3) into its latency link ``samples`` (N,
-    slots, 3), in place; ``out`` (N, 3) the oldest sample plus ``noise`` (N, 3)."""
+def _observation(samples, position, noise, noise_std, tip_estimate, finger_command, out):
+    """``out`` (N, 5): the measured object less the IMU-PCC tip estimate (m, world), its
+    height over the table (m), the commanded finger opening (m). The measured object is the
+    oldest sample of each world's latency link ``samples`` (N, slots, 3), into which its true
+    ``position`` (N, 3) is pushed (in place), plus ``noise_std`` m times the draw ``noise``
+    (N, 3)."""
     for n in range(samples.shape[0]):
         push_row(samples[n], position[n])
         for i in range(3):
-            out[n, i] = samples[n, 0, i] + noise[n, i]
-
-
-@kernel
-def _observation(obj, tip_estimate, finger_command, out):
-    """``out`` (N, 5): the measured object less the IMU-PCC tip estimate (m, world), its
-    height over the table (m), the commanded finger opening (m)."""
-    for n in range(obj.shape[0]):
-        for i in range(3):
-            out[n, i] = obj[n, i] - tip_estimate[n, i]
-        out[n, 3] = obj[n, 2] - TABLE_HEIGHT - OBJECT_HALF
+            measured = samples[n, 0, i] + noise[n, i] * noise_std
+            out[n, i] = measured - tip_estimate[n, i]
+            if i == 2:
+                out[n, 3] = measured - TABLE_HEIGHT - OBJECT_HALF
         out[n, 4] = finger_command[n]
 
 

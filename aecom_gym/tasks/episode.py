@@ -123,9 +123,9 @@ class EpisodeCore:
         st = self.state
         self.update_task(rngs)
         if self.actions.mode == "arm+setpoint":
-            shape_offset(self.actions.setpoint_offset(a), st.setpoint_offset, st.offset_rate,
-                         self.dt)
-        st.reference_velocity[:] = st.setpoint_velocity + st.offset_rate
+            shape_offset(a, float(self.actions.setpoint_range), st.setpoint_offset,
+                         st.offset_rate, self.dt)
+        np.add(st.setpoint_velocity, st.offset_rate, out=st.reference_velocity)
 
     def spool_goals(self, a: np.ndarray) -> np.ndarray:
         """(N, 4) m, the spools' take-up the action asks for."""

@@ -16,18 +16,20 @@ SETPOINT_GAIN = 4.0  # 1/s: speed command per m of remaining offset
 
 
 @kernel
-def shape_offset(command, offset, rate, dt) -> None:
+def shape_offset(action, scale, offset, rate, dt) -> None:
     """Advance the shaped offset by one control step of ``dt`` s, in place.
 
     Args:
-        command: (N, 3) m, the commanded offset.
+        action: (N, >= 3), the policy's set-point channels first; the commanded offset is
+            ``scale`` (m) times them.
         offset: (N, 3) m, the shaped offset (updated).
         rate: (N, 3) m/s, its velocity (updated).
     """
     max_change = SETPOINT_ACCEL * dt
     for n in range(offset.shape[0]):
         for i in range(3):
-            v_des = min(max(SETPOINT_GAIN * (command[n, i] - offset[n, i]), -SETPOINT_SPEED),
+            command = scale * action[n, i]
+            v_des = min(max(SETPOINT_GAIN * (command - offset[n, i]), -SETPOINT_SPEED),
                         SETPOINT_SPEED)
             rate[n, i] += min(max(v_des - rate[n, i], -max_change), max_change)
             offset[n, i] += rate[n, i] * dt
