@@ -120,10 +120,10 @@ class WorldSteps:
         obs = episode.observation(readings, view)
         terms = episode.reward_terms(view, plant.uav_position())
         reward = sum(terms.values())
-        terminated = plant.crashed(episode.state.tension, episode.state.setpoint)  # fresh
-        terminated |= diverged
+        # not in place: numpy's overlap check makes |= on tiny arrays dearer than a new one
+        terminated = plant.crashed(episode.state.tension, episode.state.setpoint) | diverged
         if type(self.task).terminated is not Task.terminated:  # the base task never ends one
-            terminated |= self.task.terminated(view)
+            terminated = terminated | self.task.terminated(view)
         return obs, reward, terminated, self._info(view, terms, diverged), terms
 
     # ----------------------------------------------------------------- per-world state
