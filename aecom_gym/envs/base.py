@@ -230,7 +230,7 @@ class AecomEnv(WorldSteps, gym.Env):
         if self._needs_reset:
             raise gym.error.ResetNeeded(self._needs_reset)
         a = self.begin_step(self.actions.validate(action)[None])
-        for _ in range(self.flight_ticks):
+        for _ in range(self.plant.flight_ticks):
             self.control_tick(a)
             self.step_physics()
         obs, reward, terminated, info = self.end_step(a)

@@ -159,7 +159,7 @@ class WorldSteps:
 
     # ----------------------------------------------------------------- internals
     def _one_world(self) -> None:
-        if self.num_worlds != 1:
+        if self.plant.num_worlds != 1:  # the plant's own: the env's property costs a call
             raise RuntimeError(f"reset()/step() drive one world; this env has {self.num_worlds} "
                                "(use aecom_gym.vector.AecomVectorEnv)")
 
@@ -182,18 +182,20 @@ class WorldSteps:
         return self.plant.true_signals(self.episode.state.tension, sanitize)
 
     def _view(self, estimate) -> SimView:
-        return SimView(self.physics, self.scene, self.episode.state.time_in_episode,
+        plant = self.plant
+        return SimView(plant.physics, plant.scene, self.episode.state.time_in_episode,
                        self.episode.setpoint, estimate)
 
     def _info(self, view: SimView, terms: dict[str, np.ndarray],
               diverged: np.ndarray) -> dict[str, np.ndarray]:
-        st = self.state
+        plant = self.plant
+        st = plant.state
         info = self.episode.info(view, terms,
-                                 self.physics.qpos[:, self.robot.ids.root_position])
+                                 plant.physics.qpos[:, plant.robot.ids.root_position])
         info["diverged"] = diverged
         info["tip_mass"] = st.tip_mass.copy()
         info["tip_pos_true"] = view.tip_position.copy()
-        if self.wind is not None:
+        if plant.wind is not None:
             info["wind_velocity"] = st.wind_velocity.copy()
         info.update(self.task.info(view))
         return info
