@@ -191,6 +191,10 @@ class SimPlant:
         self._servo_step = np.full((n, 4), p.servo_max_speed * p.spool_radius
                                    * self.substeps * self.timestep)
         self._servo_saturation = loop_saturation(self.model, self.robot.ids.servo_actuators[0])
+        rotors = self.robot.ids.rotor_actuators  # ctrl's rotor columns: a slice sets them
+        self._rotor_cols = (slice(rotors[0], rotors[-1] + 1)  # faster than an index array
+                            if np.array_equal(rotors, np.arange(rotors[0], rotors[-1] + 1))
+                            else rotors)
         self._tick = 0
         self.state = WorldState.zeros(n, delay_slots=self._max_delay + 1)
 
@@ -301,8 +305,8 @@ class SimPlant:
         else:
             servo_tick(st.servo_goal, servo_goals[:, None], 0, self._no_delay, max_step, ctrl,
                        ids.servo_actuators, *loop)
-        ctrl[:, ids.rotor_actuators] = self._rotor_command(setpoint, reference_velocity,
-                                                           thrusts, body_rates, tick)
+        ctrl[:, self._rotor_cols] = self._rotor_command(setpoint, reference_velocity, thrusts,
+                                                        body_rates, tick)
         self._tick += 1
 
     def step_physics(self, time: np.ndarray, worlds: np.ndarray | None = None) -> None:
