@@ -266,3 +266,13 @@ def test_target_and_start_statistics_match_their_distributions():
     assert abs(np.mean(a) - mean_alpha) < se * 0.22
     assert abs(np.std(b) - np.pi / np.sqrt(3)) < se * 1.3 and abs(np.mean(b)) < se * 1.82
     assert abs(np.std(x) - 0.02 / np.sqrt(3)) < se * 0.008
+
+
+def test_adjacent_columns_read_as_a_slice_and_others_as_an_index():
+    from aecom_gym.envs.view import adjacent_columns
+
+    table = np.arange(20.0).reshape(2, 10)
+    for cols in ([3, 4, 5], [7], [1, 3], [5, 4]):
+        got = adjacent_columns(cols)
+        assert isinstance(got, slice) == (cols in ([3, 4, 5], [7]))
+        np.testing.assert_array_equal(table[:, got], table[:, cols])

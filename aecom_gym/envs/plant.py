@@ -43,7 +43,7 @@ from aecom_gym.envs.sensing_kernels import FLIGHT_OUT
 from aecom_gym.envs.servos import loop_saturation, push_goals, servo_tick
 from aecom_gym.envs.state import WorldState
 from aecom_gym.envs.threads import default_threads
-from aecom_gym.envs.view import SceneIds
+from aecom_gym.envs.view import SceneIds, adjacent_columns
 from aecom_gym.friction import COEFFICIENT, with_hole_friction
 from aecom_gym.kernels import kernel
 from aecom_gym.model import Robot, route_mujoco_warnings
@@ -191,10 +191,7 @@ class SimPlant:
         self._servo_step = np.full((n, 4), p.servo_max_speed * p.spool_radius
                                    * self.substeps * self.timestep)
         self._servo_saturation = loop_saturation(self.model, self.robot.ids.servo_actuators[0])
-        rotors = self.robot.ids.rotor_actuators  # ctrl's rotor columns: a slice sets them
-        self._rotor_cols = (slice(rotors[0], rotors[-1] + 1)  # faster than an index array
-                            if np.array_equal(rotors, np.arange(rotors[0], rotors[-1] + 1))
-                            else rotors)
+        self._rotor_cols = adjacent_columns(self.robot.ids.rotor_actuators)  # of ctrl
         self._tick = 0
         self.state = WorldState.zeros(n, delay_slots=self._max_delay + 1)
 

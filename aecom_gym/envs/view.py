@@ -38,6 +38,16 @@ class _once:  # noqa: N801 - a decorator, named as the functools one it replaces
         return value
 
 
+def adjacent_columns(indices) -> slice | np.ndarray:
+    """The columns ``indices`` (ascending ints) as a slice where they are adjacent, else as an
+    index array: a slice reads a view and writes in place, cheaper each step than fancy
+    indexing, which copies on reading."""
+    idx = np.asarray(indices, dtype=int)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class SceneIds:
     """Ids of the scene elements a view reads, resolved once per model (-1: absent)."""
 
@@ -46,12 +56,10 @@ class SceneIds:
         self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
         self.finger_qpos = int(model.joint("finger_left").qposadr[0])
         s = ids.sensor
-        self.finger_contacts = None  # the two sensors' columns of sensordata
-        if "finger_left_on_object" in s:
-            left, right = s["finger_left_on_object"].start, s["finger_right_on_object"].start
-            # adjacent columns read as a slice, a view: no fancy-indexing copy each step
-            self.finger_contacts = (slice(left, left + 2) if right == left + 1
-                                    else np.array([left, right]))
+        self.finger_contacts = (  # the two sensors' columns of sensordata
+            adjacent_columns([s["finger_left_on_object"].start,
+                              s["finger_right_on_object"].start])
+            if "finger_left_on_object" in s else None)
         # the limited hinges and slides, with their ranges widened by DIVERGED_MARGIN of the
         # width on each side: MuJoCo's soft limits yield by far less, so a joint beyond this
         # is physics that is blowing up while still finite

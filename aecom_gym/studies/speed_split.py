@@ -158,8 +158,6 @@ def method_split(env_id: str, steps: int, action_mode: str = "arm") -> dict[str,
     return out
 
 
-
-
 def physics_in_env(env_id: str, steps: int, action_mode: str = "arm") -> tuple[float, float]:
     """(us per control step of the env's own ``mj_step`` calls, us of ``mj_step(nstep=
     substeps)`` replayed from the state each step's physics started in), in one process under
