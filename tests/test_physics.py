@@ -49,7 +49,15 @@ def test_batched_worlds_step_equals_plain_mj_step_bit_for_bit():
             mujoco.mj_step(models[w], plain[w], nstep=SUBSTEPS)
         batch.step(worlds, SUBSTEPS)
     for w, data in enumerate(plain):
-        ours = batch.sync(w, mujoco.MjData(models[w]))
+        for name in FIELDS:  # the bound arrays: the state, and the derived fields of mj_step
+            np.testing.assert_array_equal(getattr(batch, name)[w], getattr(data, name),
+                                          err_msg=name)
+        # sync: the world's state, its derived fields recomputed there (the batch's one MjData
+        # holds some world's); a stale data must not show through
+        stale = mujoco.MjData(models[w])
+        stale.xpos[:] = np.nan
+        ours = batch.sync(w, stale)
+        mujoco.mj_forward(models[w], data)
         assert_same_data(data, ours)
     assert all(m.opt.disableflags == 0 for m in models)
 

@@ -252,3 +252,26 @@ def test_multi_world_env_refuses_the_one_world_api_and_bad_counts():
     venv.reset(seed=0)
     with pytest.raises(ValueError, match="world 1 must be finite"):
         venv.step(np.array([[0, 0, 0, 0], [0, np.nan, 0, 0]], np.float32))
+
+
+def test_a_diverging_world_ends_alone_and_the_others_step_on():
+    """The worlds share the batch's MjData on each thread: a world that blows up is reported
+    diverged (a MuJoCo warning of its own, a finite observation, reward 0), and the others'
+    steps are those of a vector env where nothing blew up."""
+    n, steps = 3, 6
+    zero = np.zeros((n, 4), np.float32)
+    venvs = [aecom_gym.vector.AecomVectorEnv("AeCoM/hover-bend-v0", num_envs=n) for _ in "ab"]
+    for v in venvs:
+        v.reset(seed=4)
+    venvs[0].env.plant.physics.qvel[1] = 1e9  # world 1 of the first env only
+    with pytest.warns(RuntimeWarning, match="unstable"):
+        obs, rew, term, _, info = venvs[0].step(zero)
+    assert info["diverged"].tolist() == [False, True, False] and term.tolist() == [0, 1, 0]
+    assert np.isfinite(obs).all() and rew[1] == 0.0
+    assert venvs[0].env.plant.physics.warnings.sum(axis=1).tolist() == [0, 1, 0]
+    ref_obs, ref_rew, *_ = venvs[1].step(zero)
+    for _ in range(steps):
+        np.testing.assert_array_equal(obs[[0, 2]], ref_obs[[0, 2]])
+        np.testing.assert_array_equal(rew[[0, 2]], ref_rew[[0, 2]])
+        obs, rew, *_ = venvs[0].step(zero)  # world 1 resets (NEXT_STEP), the others step
+        ref_obs, ref_rew, *_ = venvs[1].step(zero)

@@ -153,6 +153,14 @@ class SingleWorld:
 class BatchedWorlds:
     """N worlds stepped together on ``mujoco.batch``'s thread pool (GIL released).
 
+    The batch is not persistent: each thread steps its worlds on one ``MjData``, loading and
+    saving each world's integration state, rather than keeping an ``MjData`` per world. The
+    bound arrays are each world's own either way, and the results are bit-identical; the
+    working set is one ``MjData`` a thread instead of N, so the MuJoCo stepping and the numpy
+    after it run in warmer caches (the 8-world vector env's step costs a few percent less than
+    with an ``MjData`` per world: ``docs/performance.md``). The batch's ``MjData`` holds some
+    world's unbound derived fields, so ``sync`` recomputes them.
+
     Args:
         models: one model per world (each world's randomised copy), all of one layout.
         nthread: threads (default: min(N, CPU count)).
@@ -165,7 +173,7 @@ class BatchedWorlds:
 
         self.num_worlds = n = len(models)
         threads = nthread or min(n, os.cpu_count() or 1)
-        self.batch = Batch(models[0], nsim=n, nthread=threads, persistent=True)
+        self.batch = Batch(models[0], nsim=n, nthread=threads, persistent=False)
         self.batch.set_models(models)
         for name in FIELDS:
             setattr(self, name, self.batch.bind(name))
@@ -207,4 +215,8 @@ class BatchedWorlds:
         self._opts = [m.opt for m in models]
 
     def sync(self, world: int, data: mujoco.MjData) -> mujoco.MjData:
-        return self.batch.get_data(world, data)
+        """``data`` holding world ``world``'s state, its derived fields computed there by
+        ``mj_forward`` (the bound arrays' are the last substep's, one behind the state)."""
+        self.batch.get_data(world, data)  # the state: the batch's MjData is some world's
+        mujoco.mj_forward(self._models[world], data)
+        return data
