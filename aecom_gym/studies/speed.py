@@ -330,24 +330,29 @@ def main(argv=None) -> None:
                         "(aecom_gym.studies.speed_against)")
     p.add_argument("--rounds", type=int, default=5, help="with --against: rounds")
     p.add_argument("--steps", type=int, default=300, help="with --against: steps per ID")
+    p.add_argument("--runs", type=int, default=1,
+                   help="with --against: whole comparisons, one after another, then the goals "
+                        "over them (aecom_gym.studies.speed_goals)")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="with --against: kwargs for this checkout's envs (e.g. hole_friction=0); "
                         "the other commit's keep their defaults")
     args = p.parse_args(argv)
     if args.env_kwargs and args.against is None:
         p.error("--env-kwargs needs --against")
+    if args.runs != 1 and args.against is None:
+        p.error("--runs needs --against")
     if args.against is not None:
         from aecom_gym._cli_args import parse_key_values
 
-        if args.rounds < 1 or args.steps < 1:
-            p.error("--rounds and --steps must be positive integers")
+        if args.rounds < 1 or args.steps < 1 or args.runs < 1:
+            p.error("--rounds, --steps and --runs must be positive integers")
         try:
             env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")
             for env_id in aecom_gym.ENV_IDS:  # a bad kwarg fails here, not in a child
                 gym.make(env_id, **env_kwargs).close()
         except (TypeError, ValueError) as err:
             p.error(f"--env-kwargs: {err}")
-        speed_against.main(args.against, args.rounds, args.steps, env_kwargs)
+        speed_against.main(args.against, args.rounds, args.steps, env_kwargs, args.runs)
         return
     if args.write is not None:  # fail before minutes of measuring, not after
         try:

@@ -4,6 +4,7 @@
     python -m aecom_gym.bench --against 26aa9ca             # 5 rounds
     python -m aecom_gym.bench --against 26aa9ca --rounds 7 --steps 300
     python -m aecom_gym.bench --against 26aa9ca --env-kwargs hole_friction=0   # what-if
+    python -m aecom_gym.bench --against 26aa9ca --rounds 10 --runs 6   # the goals over runs
 
 The other commit is checked out into a temporary git worktree (so this must run from a git
 checkout) and imported from there, with the same Python and packages as this checkout. A round
@@ -212,15 +213,20 @@ def _median(rows: list[dict], *keys: str) -> tuple[float, float, float]:
     return statistics.median(values), min(values), max(values)
 
 
-def _ratio(ours: list[dict], theirs: list[dict], key: str, their_key: str | None = None,
-           env_id: str | None = None) -> str:
-    """The median over rounds of each round's ratio, ours / theirs, with their range: a
-    round's ratio is the median over its blocks of each block's over the other's block of the
-    next turn (``key`` of ours, ``their_key`` of theirs: lists of rates per block)."""
+def round_ratios(ours: list[dict], theirs: list[dict], key: str, their_key: str | None = None,
+                 env_id: str | None = None) -> list[float]:
+    """Each round's ratio, ours / theirs: the median over its blocks of each block's over the
+    other's block of the next turn (``key`` of ours, ``their_key`` of theirs: lists of rates
+    per block; of ``env_id``'s row, or of the run's own where None)."""
     def blocks(rows, k):
         return [row["ids"][env_id][k] if env_id else row[k] for row in rows]
-    r = [statistics.median(a / b for a, b in zip(x, y, strict=True))
-         for x, y in zip(blocks(ours, key), blocks(theirs, their_key or key), strict=True)]
+    return [statistics.median(a / b for a, b in zip(x, y, strict=True))
+            for x, y in zip(blocks(ours, key), blocks(theirs, their_key or key), strict=True)]
+
+
+def _ratio(*args, **kwargs) -> str:
+    """``round_ratios``' median over rounds, with their range."""
+    r = round_ratios(*args, **kwargs)
     return f"{statistics.median(r):.2f}x ({min(r):.2f}-{max(r):.2f})"
 
 
@@ -279,5 +285,20 @@ def _kwargs_note(kwargs: dict | None, rev: str) -> str:
             "defaults.")
 
 
-def main(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None) -> None:
-    print(format_table(compare(rev, rounds, steps, env_kwargs)))
+def main(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None,
+         runs: int = 1) -> None:
+    """Print ``runs`` comparisons' tables, each as it ends, then (several runs) the goals over
+    them (``speed_goals``)."""
+    import time
+
+    from aecom_gym.studies import speed_goals
+
+    summary = []
+    for k in range(runs):
+        m = compare(rev, rounds, steps, env_kwargs)
+        m["end"] = time.strftime("%H:%M UTC", time.gmtime())
+        heading = f"Run {k + 1} of {runs}, ended {m['end']}. " if runs > 1 else ""
+        print(heading + format_table(m) + ("\n" if runs > 1 else ""), flush=True)
+        summary.append(speed_goals.figures(m, round_ratios))
+    if runs > 1:
+        print(speed_goals.summary_table(summary), flush=True)
