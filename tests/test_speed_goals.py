@@ -12,13 +12,16 @@ def run(speedup: float, naive: tuple[float, float], vector: float, warm: float) 
     other's (the vector env's ``vector`` times, its physics twice that), its naive ratios
     ``naive`` (per ID), the second round's 0.1 higher."""
     def side(scale, over):
-        return [{"ids": {i: {"blocks": [100.0 * scale] * 3, "over_physics": over[k] + 0.1 * r}
-                         for k, i in enumerate(IDS)},
-                 "vector_blocks": [50.0 * (vector if scale != 1 else 1.0)] * 2,
-                 "vector_physics_blocks": [100.0 * vector] * 2} for r in range(2)]
-    return {"rev": "abc", "runs": {"this": side(speedup, naive), "abc": side(1, (2.0, 2.0))},
-            "raw_mj_step_us": (12.0, 14.5), "first_use": {"this": (9.0, warm), "abc": (1, 1)},
-            "end": "12:00 UTC"}
+        v = 50.0 * (vector if scale != 1 else 1.0)
+        return [{"ids": {i: {"blocks": [100.0 * scale] * 3, "steps_per_s": 100.0 * scale,
+                             "over_physics": over[k] + 0.1 * r, "over_untimed": over[k] + 0.2,
+                             "replay_exact": 1.0} for k, i in enumerate(IDS)},
+                 "vector_blocks": [v] * 2, "vector": v,
+                 "vector_physics_blocks": [100.0 * vector] * 2, "vector_physics": 100.0 * vector}
+                for r in range(2)]
+    return {"rev": "abc", "rounds": 2, "steps": 30, "raw_mj_step_us": (12.0, 14.5),
+            "runs": {"this": side(speedup, naive), "abc": side(1, (2.0, 2.0))},
+            "first_use": {"this": (9.0, warm), "abc": (1, 1)}, "end": "12:00 UTC"}
 
 
 def test_figures_are_the_medians_of_a_run():
@@ -53,3 +56,21 @@ def test_runs_need_against_and_must_be_positive(capsys):
         with pytest.raises(SystemExit):
             speed.main(argv)
         assert message in capsys.readouterr().err
+
+
+def test_an_interrupted_series_prints_the_goals_of_the_runs_that_ended(monkeypatch, capsys):
+    calls = []
+
+    def compare(*args):
+        calls.append(args)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # Ctrl-C during the second run
+        return run(1.2, (1.1, 1.3), 0.8, 1.5)
+
+    monkeypatch.setattr(speed_against, "compare", compare)
+    with pytest.raises(KeyboardInterrupt):
+        speed_against.main("abc", 2, 10, None, runs=3)
+    out = capsys.readouterr().out
+    assert "Run 1 of 3, ended" in out and "Run 2 of 3" not in out
+    assert "The goals over 1 run (single env" in out
+    assert "Every ID at the naive-ratio goal at once: 0 of 1 run." in out

@@ -288,17 +288,19 @@ def _kwargs_note(kwargs: dict | None, rev: str) -> str:
 def main(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None,
          runs: int = 1) -> None:
     """Print ``runs`` comparisons' tables, each as it ends, then (several runs) the goals over
-    them (``speed_goals``)."""
+    them (``speed_goals``); interrupted, the goals over the runs that ended."""
     import time
 
     from aecom_gym.studies import speed_goals
 
     summary = []
-    for k in range(runs):
-        m = compare(rev, rounds, steps, env_kwargs)
-        m["end"] = time.strftime("%H:%M UTC", time.gmtime())
-        heading = f"Run {k + 1} of {runs}, ended {m['end']}. " if runs > 1 else ""
-        print(heading + format_table(m) + ("\n" if runs > 1 else ""), flush=True)
-        summary.append(speed_goals.figures(m, round_ratios))
-    if runs > 1:
-        print(speed_goals.summary_table(summary), flush=True)
+    try:
+        for k in range(runs):
+            m = compare(rev, rounds, steps, env_kwargs)
+            m["end"] = time.strftime("%H:%M UTC", time.gmtime())
+            heading = f"Run {k + 1} of {runs}, ended {m['end']}. " if runs > 1 else ""
+            print(heading + format_table(m) + ("\n" if runs > 1 else ""), flush=True)
+            summary.append(speed_goals.figures(m, round_ratios))
+    finally:  # an interrupt keeps what the finished runs measured
+        if runs > 1 and summary:
+            print(speed_goals.summary_table(summary), flush=True)

@@ -60,7 +60,8 @@ def summary_table(runs: list[dict]) -> str:
     over the runs and the number of runs at its goal."""
     ids = list(runs[0]["single"])
     names = " / ".join(_short(i) for i in ids)
-    lines = [f"The goals over {len(runs)} runs (single env and naive ratio per ID: {names}):",
+    count = f"{len(runs)} run" + ("s" if len(runs) != 1 else "")
+    lines = [f"The goals over {count} (single env and naive ratio per ID: {names}):",
              "",
              f"| run | host before / after (us) | single env (>= {SINGLE:.2f}x) | naive ratio "
              f"(<= {NAIVE:.2f}) | vector env (>= {VECTOR:.2f}x) | ceiling | warm first use "
@@ -91,5 +92,5 @@ def summary_table(runs: list[dict]) -> str:
                  + f" | {sum(x >= VECTOR for x in vector)} of {n} | | "
                  f"{sum(x <= WARM_S for x in warm)} of {n} |")
     every = sum(all(r["naive"][i] <= NAIVE for i in ids) for r in runs)
-    lines += ["", f"Every ID at the naive-ratio goal at once: {every} of {n} runs."]
+    lines += ["", f"Every ID at the naive-ratio goal at once: {every} of {count}."]
     return "\n".join(lines)
