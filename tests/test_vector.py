@@ -275,3 +275,24 @@ def test_a_diverging_world_ends_alone_and_the_others_step_on():
         np.testing.assert_array_equal(rew[[0, 2]], ref_rew[[0, 2]])
         obs, rew, *_ = venvs[0].step(zero)  # world 1 resets (NEXT_STEP), the others step
         ref_obs, ref_rew, *_ = venvs[1].step(zero)
+
+
+def test_rgb_array_renders_world_0_as_it_is_now():
+    """The vector env draws world 0 from its current state (the batch's shared MjData holds
+    some world's derived fields, so ``sync`` recomputes them): its frame is a single env's of
+    the same seed and actions but for the last substep's motion, not the pose at the reset."""
+    actions = np.random.default_rng(0).uniform(-1, 1, (25, 4)).astype(np.float32)
+    size = {"render_mode": "rgb_array", "render_size": (60, 80)}
+    venv = aecom_gym.vector.AecomVectorEnv("AeCoM/hover-bend-v0", num_envs=2, **size)
+    env = gym.make("AeCoM/hover-bend-v0", **size)
+    at_reset = gym.make("AeCoM/hover-bend-v0", **size)
+    for e in (venv, env, at_reset):
+        e.reset(seed=0)
+    reset_frame = at_reset.render()
+    for a in actions:
+        venv.step(np.stack([a, a]))
+        env.step(a)
+    ours, theirs = venv.render(), env.render()  # each env's first frame: no kept look-at point
+    assert ours.shape == (60, 80, 3) and ours.std() > 5.0
+    assert (ours != theirs).mean() < 0.05  # 1 ms apart
+    assert (ours != reset_frame).mean() > 0.08  # the arm has moved since the reset
