@@ -296,3 +296,5 @@ def test_rgb_array_renders_world_0_as_it_is_now():
     assert ours.shape == (60, 80, 3) and ours.std() > 5.0
     assert (ours != theirs).mean() < 0.05  # 1 ms apart
     assert (ours != reset_frame).mean() > 0.08  # the arm has moved since the reset
+    for e in (venv, env, at_reset):  # their renderers' GL contexts
+        e.close()
