@@ -59,3 +59,15 @@ def test_only_the_rows_hold_a_load_below_the_bound(forms):
     assert force[0] == pytest.approx(rows[0], rel=0.1) and rows[0] > 20 * abs(off[0])
     # ... and after the hold the rows keep much of it, the force hardly any
     assert rows[1] > 0.3 * rows[0] and force[1] < 0.2 * rows[1]
+
+
+def test_the_force_settles_the_validation_bends_as_no_friction_does():
+    # four bends at no load, one sensor episode: the validation table's bends, a small grid
+    shift = friction_force.validation_shift((2000.0,), loads_g=(0,), episodes=1,
+                                            alphas=np.deg2rad([30.0, 60.0]),
+                                            betas=np.deg2rad([0.0, 90.0]))
+    assert shift["rows (the model)"] == 0.0  # the rows' table against itself
+    off, force = shift["no friction"], shift["force, c = 2000 N s/m"]
+    # the friction moves these bends' table by more than the 0.2 mm the issue allows, and a
+    # friction that creeps over the 5 s of settling moves it nearly as far as none at all
+    assert off > 0.2 and force > 0.2 and force > 0.6 * off

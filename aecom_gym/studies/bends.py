@@ -21,7 +21,7 @@ estimates of the settled tip position are compared with the true one:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
 import mujoco
@@ -116,11 +116,15 @@ def static_bend_errors(tip_mass: float = 0.0, alphas=DEFAULT_ALPHAS, betas=DEFAU
 
 def static_bends(model: mujoco.MjModel, episodes: Sequence[tuple[SensorNoise, int]],
                  alphas=DEFAULT_ALPHAS, betas=DEFAULT_BETAS, min_tension: float = 1.0,
-                 settle_s: float = SETTLE_S) -> list[BendErrors]:
+                 settle_s: float = SETTLE_S,
+                 step: Callable[[mujoco.MjModel, mujoco.MjData, int], None] = step_with_friction
+                 ) -> list[BendErrors]:
     """``static_bend_errors`` on a bench ``model`` with one sensor model per ``(noise, seed)``
     of ``episodes``, all reading the same settlings: one ``BendErrors`` each (their true,
-    oracle and tension columns are the same)."""
-    bench = _Bench(model, [n for n, _ in episodes], min_tension)
+    oracle and tension columns are the same). ``step(model, data, nstep)`` runs the physics
+    of a control step: by default the model's own hole friction (another friction's
+    formulation can be measured on the same bends, ``aecom_gym.studies.friction_force``)."""
+    bench = _Bench(model, [n for n, _ in episodes], min_tension, step)
     seeds = [s for _, s in episodes]
     rows = [bench.settle(a, b, settle_s, seeds, k)
             for k, (a, b) in enumerate((a, b) for a in alphas for b in betas)]
@@ -143,8 +147,9 @@ class _Bench:
     """One bench model, its data and the sensor models that read it, bend after bend."""
 
     def __init__(self, model: mujoco.MjModel, noises: Sequence[SensorNoise],
-                 min_tension: float):
+                 min_tension: float, step=step_with_friction):
         self.model, self.data = model, mujoco.MjData(model)
+        self._step = step
         self.robot = Robot(model)
         p = self.robot.params
         self.min_tension = min_tension
@@ -199,7 +204,7 @@ class _Bench:
         """One control step of the spools toward ``goal`` (4,) m, with the hole friction:
         every sensor model's readings after it."""
         self.data.ctrl[self.robot.ids.servo_actuators] = goal
-        step_with_friction(self.model, self.data, self.steps)
+        self._step(self.model, self.data, self.steps)
         signals = self.signals()
         return [sm.read(signals) for sm in self.sensors]
 

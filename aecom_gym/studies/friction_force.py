@@ -23,6 +23,10 @@ Measured on the bench, against the rows and against no friction:
   the full stroke and paying out, then held for ``HOLD`` s. The bend the two approaches leave
   between them at the start and at the end of the hold: friction that sticks keeps it,
   friction that creeps lets it go;
+- **validation**: the static bends of ``python -m aecom_gym.studies.validation`` settled
+  with each formulation, and the largest change of that table's mm cells from the rows'
+  (the issue's friction must keep it within 0.2 mm). The bends settle over 5 s, so friction
+  that creeps settles them as no friction does;
 - **cost**: us per ``mj_step`` of the cycle (20-step blocks timed, the formulations' cycles
   interleaved, medians).
 """
@@ -36,20 +40,24 @@ import time
 import mujoco
 import numpy as np
 
-from aecom_gym.friction import CapstanFriction, ModelViews, friction_tendon_name
+from aecom_gym.envs.config import SensorNoise
+from aecom_gym.friction import CapstanFriction, ModelViews, friction_tendon_name, step_with_friction
 from aecom_gym.friction_layout import FRICTION_HOLES, NUM_TENDONS
 from aecom_gym.model import build_spec, load_model
 from aecom_gym.studies import hysteresis
+from aecom_gym.studies.bends import bench_model, pooled, static_bends
+from aecom_gym.studies.validation import error_cells
 
 HOLD = 5.0  # s the spool is held at half stroke
+VALIDATION_LOADS = (0, 10, 20, 50)  # g, the validation table's tip loads
 DAMPINGS = (1000.0, 2000.0, 5000.0)  # N s/m, the slopes measured by default
 
 
-def force_model(damping: float, mount: str = "bench") -> mujoco.MjModel:
-    """The model (``mount`` as ``load_model``'s) with an actuator on each hole tendon, force
-    ``-damping * v`` clamped to a range that ``ForceFriction`` sets (0 until then). The
-    actuators come after the robot's, so its actuator ids are unchanged."""
-    spec = build_spec(mount=mount)
+def force_model(damping: float, mount: str = "bench", tip_mass: float = 0.0) -> mujoco.MjModel:
+    """The model (``mount`` and ``tip_mass`` as ``load_model``'s) with an actuator on each
+    hole tendon, force ``-damping * v`` clamped to a range that ``ForceFriction`` sets (0 until
+    then). The actuators come after the robot's, so its actuator ids are unchanged."""
+    spec = build_spec(tip_mass, mount=mount)
     for name in _hole_tendons():
         act = spec.add_actuator(name=f"{name}_force", target=name,
                                 trntype=mujoco.mjtTrn.mjTRN_TENDON)
@@ -81,6 +89,48 @@ class ForceFriction:
         bound = self.views.frictionloss[self.tendons]
         model.actuator_forcerange[self.actuators, 0] = -bound
         model.actuator_forcerange[self.actuators, 1] = bound
+
+
+def force_step(model: mujoco.MjModel):
+    """A ``bends.static_bends`` step for a ``force_model``: ``mj_step`` with its ranges
+    refreshed every 20 steps, as ``step_with_friction`` refreshes the rows' bounds."""
+    refresh = ForceFriction(model)
+
+    def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int) -> None:
+        for done in range(0, nstep, 20):
+            refresh(model, data)
+            mujoco.mj_step(model, data, nstep=min(20, nstep - done))
+
+    return step
+
+
+def validation_shift(dampings=DAMPINGS, loads_g=VALIDATION_LOADS, episodes: int = 4,
+                     seed: int = 0, **grid) -> dict[str, float]:
+    """mm, per formulation: the largest change of any of the validation table's mm cells
+    (``python -m aecom_gym.studies.validation``, the same bends, loads and sensor episodes)
+    from the rows' table; the issue's friction must keep it within 0.2 mm. ``grid``:
+    ``bends.static_bends``' arguments (a smaller grid for a quicker look)."""
+    noises = [(SensorNoise(), seed + i) for i in range(episodes)]
+
+    def table(model_at, step_of) -> np.ndarray:
+        rows = []
+        for g in loads_g:
+            model = model_at(g / 1000.0)
+            rows.append(error_cells(pooled(static_bends(model, noises, step=step_of(model),
+                                                         **grid))))
+        return np.array(rows)[:, :6]  # the mm columns; the tilt is in degrees
+
+    def rows_step(model):
+        return step_with_friction
+
+    forms = {"rows (the model)": (bench_model, rows_step)}
+    for c in dampings:
+        forms[f"force, c = {c:g} N s/m"] = (
+            lambda tip, c=c: force_model(c, mount="bench", tip_mass=tip), force_step)
+    forms["no friction"] = (lambda tip: bench_model(tip, hole_friction=0.0), rows_step)
+    tables = {label: table(*form) for label, form in forms.items()}
+    rows = tables["rows (the model)"]
+    return {label: float(np.abs(t - rows).max()) for label, t in tables.items()}
 
 
 def _hole_tendons() -> list[str]:
@@ -228,18 +278,19 @@ def main(argv: list[str] | None = None) -> None:
     forms = formulations(args.damping)
     cost, flight = step_cost(forms, args.repeats), env_step_cost(args.damping,
                                                                repeats=args.repeats)
+    shift = validation_shift(args.damping)
     print(f"| friction | width max / mean (N) | width max, 20 ms bounds (N) | bend gap (deg) | "
-          f"hold: bend gap at its start / after {HOLD:g} s (deg) | us per mj_step, bench / "
-          "hover-bend in flight |")
-    print("|---|---|---|---|---|---|")
+          f"hold: bend gap at its start / after {HOLD:g} s (deg) | validation table, largest "
+          "change (mm) | us per mj_step, bench / hover-bend in flight |")
+    print("|---|---|---|---|---|---|---|")
     for label, (model, refresh) in forms.items():
         c = hysteresis.cycle(model=model, refresh=refresh)
         top, mean = c.width()
         tick = hysteresis.cycle(model=model, refresh=refresh, refresh_steps=20).width()[0]
         start, end = np.degrees(hold_gap(model, refresh))
         print(f"| {label} | {top:.3f} / {mean:.3f} | {tick:.3f} | "
-              f"{np.degrees(c.bend_gap()):.3f} | {start:.3f} / {end:.3f} | {cost[label]:.1f} / "
-              f"{flight[label]:.1f} |")
+              f"{np.degrees(c.bend_gap()):.3f} | {start:.3f} / {end:.3f} | {shift[label]:.2f} | "
+              f"{cost[label]:.1f} / {flight[label]:.1f} |")
 
 
 if __name__ == "__main__":

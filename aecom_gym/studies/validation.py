@@ -21,7 +21,7 @@ import argparse
 import numpy as np
 
 from aecom_gym.studies import sensitivity
-from aecom_gym.studies.bends import load_errors, rms
+from aecom_gym.studies.bends import BendErrors, load_errors, rms
 
 
 def error_table(loads_g=(0, 10, 20, 50), episodes: int = 4, seed: int = 0, **grid) -> str:
@@ -31,12 +31,17 @@ def error_table(loads_g=(0, 10, 20, 50), episodes: int = 4, seed: int = 0, **gri
             "| IMU-PCC max (mm) | oracle RMS (mm) | oracle max (mm) | IMU tilt RMS (deg) |",
             "|---|---|---|---|---|---|---|---|"]
     for load in loads_g:
-        e = load_errors(load / 1000.0, episodes, seed, **grid)
-        cells = [f"{1e3 * f(x):.2f}" for x in (e.tendon_error, e.imu_error, e.oracle_error)
-                 for f in (rms, np.max)]
-        rows.append(f"| {load:g} | " + " | ".join(cells)
-                    + f" | {np.rad2deg(rms(e.imu_tilt_error)):.2f} |")
+        cells = error_cells(load_errors(load / 1000.0, episodes, seed, **grid))
+        rows.append(f"| {load:g} | " + " | ".join(f"{x:.2f}" for x in cells) + " |")
     return "\n".join(rows)
+
+
+def error_cells(e: BendErrors) -> np.ndarray:
+    """One row of ``error_table``: the tendon-PCC, IMU-PCC and oracle tip errors' RMS and max
+    (mm), then the filter's RMS tilt error (deg)."""
+    mm = [1e3 * f(x) for x in (e.tendon_error, e.imu_error, e.oracle_error)
+          for f in (rms, np.max)]
+    return np.array([*mm, np.rad2deg(rms(e.imu_tilt_error))])
 
 
 def main(argv=None) -> None:
