@@ -30,7 +30,11 @@ def test_every_tick_records_its_substeps_and_bounds():
     assert rollout.iterations.shape == (40, 20)
     # the finger linkage's equality row alone takes one Newton iteration; the holes' rows more
     assert rollout.iterations.min() >= 1
-    assert rollout.summary()["newton iterations"] > 1.0
+    s = rollout.summary()
+    assert s["newton iterations"] > 1.0
+    assert s["first substep iterations"] == rollout.iterations[:, 0].mean()
+    assert s["most iterations"] == rollout.iterations.max() > s["newton iterations"]
+    assert 0.0 <= s["solved in one iteration"] < 1.0
     # a baseline bends the arm with taut ropes: most holes carry a row
     assert rollout.summary()["with a row"] > 0.5
 

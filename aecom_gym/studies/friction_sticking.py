@@ -14,9 +14,11 @@ can save:
 - **forecast by the tick's first substep**: the rows a rule "no row where the first substep
   slides faster than v" removes, and the share of those whose rope reverses or stops within
   the tick anyway (where the replacing force would push the wrong way);
-- **Newton iterations per substep**: the mean of MuJoCo's ``solver_niter``. With no hole rows
-  the solver needs one (the finger linkage's equality row alone); with them it iterates until
-  it has found which holes stick and which slide (``--cost`` times the iterations).
+- **Newton iterations per substep**: MuJoCo's ``solver_niter``, its mean over all substeps,
+  over each tick's first (where the bounds, the coefficients and the servo goals change), and
+  its most; and the share of substeps solved in one. With no hole rows the solver needs one
+  (the finger linkage's equality row alone); with them it iterates until it has found which
+  holes stick and which slide (``--cost`` times the iterations).
 
 Each row of the table is one rollout of hover-bend (``steps`` control steps from ``seed``,
 sensor noise and domain randomisation on) under random actions, as in training, or under a
@@ -76,8 +78,12 @@ class Rollout:
         out = {"with a row": float(rows.mean()),
                "one way all tick": float(one_way[rows].mean()) if rows.any() else 0.0,
                "median speed": float(np.median(speed) * 1e3) if rows.any() else 0.0}
-        if self.iterations is not None:
-            out["newton iterations"] = float(self.iterations.mean())
+        if self.iterations is not None:  # where the solver's work is: which substeps iterate
+            it = self.iterations
+            out["newton iterations"] = float(it.mean())
+            out["first substep iterations"] = float(it[:, 0].mean())
+            out["most iterations"] = float(it.max())
+            out["solved in one iteration"] = float((it == 1).mean())
         for forecast in FORECASTS:
             dropped = rows & (np.abs(self.velocity[:, 0]) > forecast)
             wrong = dropped & ~one_way
@@ -143,7 +149,8 @@ def table(policies=POLICIES, steps: int = 1500, seed: int = 0) -> str:
     the rows it drops / the share of those whose rope reverses or stops in the tick."""
     head = ["policy", "holes with a row", "median sliding (mm/s)", "one way all tick"]
     head += [f"first substep > {f * 1e3:g} mm/s: dropped / reversing" for f in FORECASTS]
-    head += ["Newton iterations per substep"]
+    head += ["Newton iterations per substep: mean / the tick's first / most",
+             "substeps solved in one iteration"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for policy in policies:
         s = record(policy, steps, seed)[0].summary()
@@ -151,7 +158,8 @@ def table(policies=POLICIES, steps: int = 1500, seed: int = 0) -> str:
                  f"{s['one way all tick']:.2f}"]
         cells += [f"{s[f'dropped above {f * 1e3:g} mm/s']:.2f} / "
                   f"{s[f'of them reversing above {f * 1e3:g} mm/s']:.2f}" for f in FORECASTS]
-        cells += [f"{s['newton iterations']:.2f}"]
+        cells += [f"{s['newton iterations']:.2f} / {s['first substep iterations']:.2f} / "
+                  f"{s['most iterations']:.0f}", f"{s['solved in one iteration']:.2f}"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
