@@ -24,9 +24,9 @@ Measured on the bench, against the rows and against no friction:
   between them at the start and at the end of the hold: friction that sticks keeps it,
   friction that creeps lets it go;
 - **validation**: the static bends of ``python -m aecom_gym.studies.validation`` settled
-  with each formulation, and the largest change of that table's mm cells from the rows'
-  (the issue's friction must keep it within 0.2 mm). The bends settle over 5 s, so friction
-  that creeps settles them as no friction does;
+  with each formulation, and the largest change of that table's mm cells from the rows' (a
+  friction in place of the rows must keep it within 0.2 mm). The bends settle over 5 s, so
+  friction that creeps settles them as no friction does;
 - **cost**: us per ``mj_step`` of the cycle (20-step blocks timed, the formulations' cycles
   interleaved, medians).
 """
@@ -46,10 +46,9 @@ from aecom_gym.friction_layout import FRICTION_HOLES, NUM_TENDONS
 from aecom_gym.model import build_spec, load_model
 from aecom_gym.studies import hysteresis
 from aecom_gym.studies.bends import bench_model, pooled, static_bends
-from aecom_gym.studies.validation import error_cells
+from aecom_gym.studies.validation import LOADS_G, error_cells
 
 HOLD = 5.0  # s the spool is held at half stroke
-VALIDATION_LOADS = (0, 10, 20, 50)  # g, the validation table's tip loads
 DAMPINGS = (1000.0, 2000.0, 5000.0)  # N s/m, the slopes measured by default
 
 
@@ -104,12 +103,12 @@ def force_step(model: mujoco.MjModel):
     return step
 
 
-def validation_shift(dampings=DAMPINGS, loads_g=VALIDATION_LOADS, episodes: int = 4,
+def validation_shift(dampings=DAMPINGS, loads_g=LOADS_G, episodes: int = 4,
                      seed: int = 0, **grid) -> dict[str, float]:
     """mm, per formulation: the largest change of any of the validation table's mm cells
     (``python -m aecom_gym.studies.validation``, the same bends, loads and sensor episodes)
-    from the rows' table; the issue's friction must keep it within 0.2 mm. ``grid``:
-    ``bends.static_bends``' arguments (a smaller grid for a quicker look)."""
+    from the rows' table (a friction in place of the rows must keep it within 0.2 mm).
+    ``grid``: ``bends.static_bends``' arguments (a smaller grid for a quicker look)."""
     noises = [(SensorNoise(), seed + i) for i in range(episodes)]
 
     def table(model_at, step_of) -> np.ndarray:

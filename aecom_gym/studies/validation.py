@@ -23,8 +23,10 @@ import numpy as np
 from aecom_gym.studies import sensitivity
 from aecom_gym.studies.bends import BendErrors, load_errors, rms
 
+LOADS_G = (0, 10, 20, 50)  # g, the table's tip loads
 
-def error_table(loads_g=(0, 10, 20, 50), episodes: int = 4, seed: int = 0, **grid) -> str:
+
+def error_table(loads_g=LOADS_G, episodes: int = 4, seed: int = 0, **grid) -> str:
     """Markdown table: RMS and max tip-position error (mm) per tip load and estimator over the
     grid's bends x ``episodes`` sensor episodes, and the filter's RMS tilt error (deg)."""
     rows = ["| tip load (g) | tendon-PCC RMS (mm) | tendon-PCC max (mm) | IMU-PCC RMS (mm) "
@@ -66,7 +68,7 @@ def main(argv=None) -> None:
         if args.plot:
             sensitivity.plot(study, args.plot)
         return
-    print(error_table(tuple(args.loads or (0, 10, 20, 50)), args.episodes, args.seed,
+    print(error_table(tuple(args.loads or LOADS_G), args.episodes, args.seed,
                       min_tension=args.min_tension))
 
 
