@@ -299,3 +299,10 @@ def test_a_newton_solver_capped_at_two_iterations_is_not_the_same_friction(cycle
     solved_mean = cycles["friction"].width()[1]
     capped_mean = hysteresis.cycle(solver_iterations=2).width()[1]
     assert abs(capped_mean - solved_mean) > 0.5 * solved_mean
+
+
+def test_step_cost_times_every_step_of_both_envs_from_a_reset():
+    t = hysteresis.step_cost(blocks=1, steps=5)
+    assert set(t) == {"on", "off"}
+    # one median per step since the reset, each a real env.step's time
+    assert all(v.shape == (5,) and np.isfinite(v).all() and (v > 0).all() for v in t.values())

@@ -198,9 +198,14 @@ def plot(cycles: dict[str, Cycle], path: Path) -> None:
     plt.close(fig)
 
 
-def step_cost(blocks: int = 16, steps: int = 100) -> dict[str, float]:
-    """Median s per ``env.step`` of hover-bend with the friction on (the default) and off,
-    timed in interleaved blocks of ``steps`` random actions, so load on the machine hits both."""
+COST_SPANS = ((0, 20), (20, 200), (200, 500))  # steps since the reset, as --cost prints them
+
+
+def step_cost(blocks: int = 8, steps: int = 500) -> dict[str, np.ndarray]:
+    """s per ``env.step`` of hover-bend with the friction on (the default) and off, by step
+    since the reset: (steps,) medians over interleaved blocks of ``steps`` random actions
+    from a reset (by default a whole episode), so load on the machine hits both. The friction
+    costs most while the arm first bends."""
     import gymnasium as gym
 
     import aecom_gym  # noqa: F401  (registers the IDs)
@@ -208,15 +213,17 @@ def step_cost(blocks: int = 16, steps: int = 100) -> dict[str, float]:
     envs = {"on": gym.make("AeCoM/hover-bend-v0").unwrapped,
             "off": gym.make("AeCoM/hover-bend-v0", hole_friction=0.0).unwrapped}
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, 4)).astype(np.float32)
-    times: dict[str, list[float]] = {k: [] for k in envs}
+    times: dict[str, list[np.ndarray]] = {k: [] for k in envs}
     for block in range(blocks):
         for name, env in envs.items():
             env.reset(seed=block)
-            start = time.perf_counter()
-            for a in actions:
+            spent = np.empty(steps)
+            for i, a in enumerate(actions):
+                start = time.perf_counter()
                 env.step(a)
-            times[name].append((time.perf_counter() - start) / steps)
-    return {k: float(np.median(v)) for k, v in times.items()}
+                spent[i] = time.perf_counter() - start
+            times[name].append(spent)
+    return {k: np.median(np.array(v), axis=0) for k, v in times.items()}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -231,8 +238,13 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--solver-iterations must be whole numbers >= 1")
     if args.cost:
         t = step_cost()
-        print(f"env.step: friction on {1e6 * t['on']:.0f} us, off {1e6 * t['off']:.0f} us, "
-              f"+{100 * (t['on'] / t['off'] - 1):.0f} %")
+        on, off = t["on"].mean(), t["off"].mean()
+        print(f"env.step over an episode: friction on {1e6 * on:.0f} us, off {1e6 * off:.0f} "
+              f"us, +{100 * (on / off - 1):.0f} %")
+        for lo, hi in COST_SPANS:
+            on, off = t["on"][lo:hi].mean(), t["off"][lo:hi].mean()
+            print(f"  steps {lo}-{hi - 1} after the reset: on {1e6 * on:.0f} us, off "
+                  f"{1e6 * off:.0f} us, +{100 * (on / off - 1):.0f} %")
         return
     mu = float(load_model().numeric(COEFFICIENT).data[0])
     cycles = {f"friction mu = {mu:g}": cycle(), "no friction": cycle(mu=0.0)}
