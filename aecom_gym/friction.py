@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -463,10 +463,20 @@ def step_with_friction(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 
         mujoco.mj_step(model, data, nstep=nstep)
         return
     views, world = [ModelViews(model, capstan)], np.array([0])
-    done = 0
-    while done < nstep:
-        n = min(refresh_steps, nstep - done)
+
+    def refresh(model: mujoco.MjModel, data: mujoco.MjData) -> None:
         capstan.apply_views(views, data.site_xpos[None], data.ten_length[None],
                             data.ten_velocity[None], world)
-        mujoco.mj_step(model, data, nstep=n)
-        done += n
+
+    step_refreshed(model, data, nstep, refresh, refresh_steps)
+
+
+def step_refreshed(model: mujoco.MjModel, data: mujoco.MjData, nstep: int,
+                   refresh: Callable[[mujoco.MjModel, mujoco.MjData], None],
+                   refresh_steps: int = 20) -> None:
+    """``mj_step`` ``nstep`` times, ``refresh(model, data)`` before the first and then before
+    every ``refresh_steps``-th: a friction's bounds set from the state, as the env sets them
+    once per flight tick (``step_with_friction``'s with the capstan rows)."""
+    for done in range(0, nstep, refresh_steps):
+        refresh(model, data)
+        mujoco.mj_step(model, data, nstep=min(refresh_steps, nstep - done))

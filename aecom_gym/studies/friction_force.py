@@ -41,7 +41,13 @@ import mujoco
 import numpy as np
 
 from aecom_gym.envs.config import SensorNoise
-from aecom_gym.friction import CapstanFriction, ModelViews, friction_tendon_name, step_with_friction
+from aecom_gym.friction import (
+    CapstanFriction,
+    ModelViews,
+    friction_tendon_name,
+    step_refreshed,
+    step_with_friction,
+)
 from aecom_gym.friction_layout import FRICTION_HOLES, NUM_TENDONS
 from aecom_gym.model import build_spec, load_model
 from aecom_gym.studies import hysteresis
@@ -96,9 +102,7 @@ def force_step(model: mujoco.MjModel):
     refresh = ForceFriction(model)
 
     def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int) -> None:
-        for done in range(0, nstep, 20):
-            refresh(model, data)
-            mujoco.mj_step(model, data, nstep=min(20, nstep - done))
+        step_refreshed(model, data, nstep, refresh)
 
     return step
 

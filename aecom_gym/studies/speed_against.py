@@ -58,8 +58,11 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from aecom_gym.studies import speed_goals
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the env ID of the vector-env rows
@@ -289,10 +292,6 @@ def main(rev: str, rounds: int, steps: int, env_kwargs: dict | None = None,
          runs: int = 1) -> None:
     """Print ``runs`` comparisons' tables, each as it ends, then (several runs) the goals over
     them (``speed_goals``); interrupted, the goals over the runs that ended."""
-    import time
-
-    from aecom_gym.studies import speed_goals
-
     summary = []
     try:
         for k in range(runs):
